@@ -1,0 +1,19 @@
+"""cdem_post — post-processing of 2-D DEM runs of tectonic structures (cdem/cdem2D folders).
+
+>>> import cdem_post
+>>> run = cdem_post.open("sample_runs/normal-fault")      # doctest: +SKIP
+>>> inc = run[-1]; inc.x, inc.y, inc.radius, inc.layer    # doctest: +SKIP
+"""
+
+from importlib.metadata import PackageNotFoundError, version as _version
+
+from cdem_post.errors import CdemInputError, IdentityError
+from cdem_post.importer import import_run
+from cdem_post.run import Increment, Run, open_run as open
+
+try:
+    __version__ = _version("cdem-toolkit")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"
+
+__all__ = ["open", "import_run", "Run", "Increment", "CdemInputError", "IdentityError", "__version__"]

@@ -1,0 +1,171 @@
+"""Import: parse every increment once and keep them in the store (:mod:`cdem_post.store`).
+
+Re-importing a grown folder parses only the increments the store does not hold yet; an
+increment whose file changed (rewritten by its writer) is parsed again along with all after it.
+The store is grown in batches, each crash-safe, so an interrupted import keeps what it finished.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from cdem_post.errors import CdemInputError
+from cdem_post.readers import reader_for
+from cdem_post.readers.base import FrameInfo, Reader, stat_frame
+from cdem_post.run import Run
+from cdem_post import store as _store
+
+#: flush to the store whenever this many bytes of new increments are waiting
+BATCH_BYTES = 256 << 20
+
+
+@dataclass
+class ImportResult:
+    run: Run
+    store_path: str
+    parsed: int  # increments parsed by this import
+    reused: int  # increments already current in the store
+    pending: str | None  # why the last file was left for later, if it was
+
+
+def _store_info(reader: Reader) -> dict:
+    src_dir = reader.path if os.path.isdir(reader.path) else os.path.dirname(reader.path)
+    return {"options": reader.store_options(), "source": reader.path, "source_dir": src_dir,
+            "parameters": _jsonable(reader.parameters())}
+
+
+def _jsonable(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, (str, int, float, bool)) or v is None:
+            out[k] = v
+        elif isinstance(v, (list, tuple)):
+            out[k] = [x if isinstance(x, (str, int, float, bool)) else str(x) for x in v]
+        else:
+            out[k] = str(v)
+    return out
+
+
+def _read_stable(reader: Reader, frame: FrameInfo):
+    """Parse a frame, re-reading when its file changed while we read it."""
+    for _ in range(5):
+        raw = reader.read(frame)
+        try:
+            now = stat_frame(frame.number, frame.path, frame.part)
+        except FileNotFoundError:
+            raise CdemInputError("disappeared while being read", frame.path) from None
+        if now.key == frame.key:
+            return raw, frame
+        frame = now
+    raise CdemInputError("keeps changing while being read; is a writer rewriting it?", frame.path)
+
+
+def current_prefix(st: _store.Store | None, frames: list[FrameInfo]) -> int:
+    """How many leading frames the store already holds unchanged."""
+    if st is None:
+        return 0
+    n = 0
+    for f, e in zip(frames, st.entries):
+        if f.key != (e["file"], e["part"], e["size"], e["mtime_ns"]):
+            break
+        n += 1
+    return n
+
+
+def open_store_for(reader: Reader, spath: str) -> _store.Store | None:
+    """The existing store at ``spath`` if it was made from this source with these options."""
+    if not os.path.exists(spath):
+        return None
+    try:
+        st = _store.Store.open(spath)
+    except CdemInputError:
+        return None
+    if st.info.get("options") != reader.store_options() or st.info.get("source") != reader.path:
+        return None
+    return st
+
+
+def import_run(path, *, store: str | os.PathLike | None = None, progress: bool | None = None,
+               frames: list[FrameInfo] | None = None, complete_only: bool = False,
+               reader: Reader | None = None, identity: str = "strict", **reader_options) -> ImportResult:
+    """Parse new increments of ``path`` into its store; returns the opened run.
+
+    Parameters
+    ----------
+    path : path-like
+        A run folder or a displacement table.
+    store : path-like, optional
+        Store file (default ``PATH/.cdem/run.cdemstore``).
+    progress : bool, optional
+        Show a progress bar (default: when stderr is a terminal).
+    frames : list of FrameInfo, optional
+        Import only up to these frames (the watcher passes the ones it judged complete).
+    identity : {"strict", "match"}
+        Identity mode of the returned run (:mod:`cdem_post.run`).
+    complete_only : bool
+        Leave a last file that does not parse for later when the run is still going.
+    reader_options
+        ``pattern``, ``columns``, ``layout``, ``frame``, ``format``; see :func:`cdem_post.open`.
+    """
+    if reader is None:
+        reader = reader_for(path, **reader_options)
+    spath = os.fspath(store) if store is not None else reader.default_store_path()
+    if frames is None:
+        frames = reader.frames()
+    st = open_store_for(reader, spath)
+    keep = current_prefix(st, frames)
+    info = _store_info(reader)
+    if not frames:
+        pat = getattr(reader, "pattern", None)
+        raise CdemInputError("holds no increment files" + (f" matching {pat!r}" if pat else "")
+                             + "; give the file-name pattern with --pattern", reader.path)
+    todo = frames[keep:]
+    reused = keep
+    show = sys.stderr.isatty() if progress is None else progress
+    pending = None
+    batch_arrays: list[np.ndarray] = []
+    batch_entries: list[dict] = []
+    batch_bytes = 0
+    parsed = 0
+
+    def flush():
+        nonlocal st, keep, batch_arrays, batch_entries, batch_bytes
+        if st is None:
+            st = _store.create(spath, info, batch_arrays, batch_entries)
+        else:
+            st = _store.append(st, info, keep, batch_arrays, batch_entries)
+        keep = len(st.entries)
+        batch_arrays, batch_entries, batch_bytes = [], [], 0
+
+    with tqdm(total=len(todo), desc="import", unit="inc", disable=not show, leave=False) as bar:
+        for pos, frame in enumerate(todo):
+            try:
+                raw, frame = _read_stable(reader, frame)
+            except CdemInputError as exc:
+                last = pos == len(todo) - 1
+                if last and (complete_only or not reader.is_complete()):
+                    pending = f"{os.path.basename(frame.path)} not imported yet: {exc.reason}"
+                    break
+                if batch_entries:
+                    flush()  # keep what was finished
+                raise
+            batch_arrays.append(raw.values)
+            batch_entries.append({"number": frame.number, "file": os.path.basename(frame.path),
+                                  "part": frame.part, "size": frame.size, "mtime_ns": frame.mtime_ns,
+                                  "columns": list(raw.columns), "meta": raw.meta})
+            batch_bytes += raw.values.nbytes
+            parsed += 1
+            bar.update(1)
+            if batch_bytes >= BATCH_BYTES:
+                flush()
+    if batch_entries or st is None or st.info != info:
+        flush()
+    st.close()
+    run = Run(reader, _store.Store.open(spath), identity=identity)
+    return ImportResult(run=run, store_path=os.path.abspath(spath), parsed=parsed, reused=reused,
+                        pending=pending)

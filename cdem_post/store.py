@@ -1,0 +1,183 @@
+"""The simulation store: one compact binary file holding every parsed increment.
+
+Layout (little-endian)::
+
+    0   16 bytes  magic  b"CDEMSTORE\\x00v1\\x00\\x00\\x00\\x00"
+    16  24 bytes  superblock: index offset (u64), index length (u64), CRC-32 of the index (u32),
+                  CRC-32 of the first 20 superblock bytes (u32)
+    64  ...       data: one float64 C-order matrix (rows × columns) per increment, each at an
+                  offset that is a multiple of 64
+    ...           index: UTF-8 JSON — store options, run parameters, and per increment its file
+                  name, size, mtime, offset, shape, column names and metadata
+
+Growing a store appends the new matrices and a new index after the old index, flushes them to
+disk, then rewrites the 24-byte superblock and flushes again. Until the superblock is rewritten the
+old one still points at the old, untouched index, so an import that is interrupted at any moment
+leaves the previous store valid. Reopening reads the superblock and the index and memory-maps the
+data: it costs milliseconds whatever the size.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import tempfile
+import zlib
+
+import numpy as np
+
+from cdem_post.errors import CdemInputError
+
+MAGIC = b"CDEMSTORE\x00v1\x00\x00\x00\x00"
+_SUPER = struct.Struct("<QQII")
+_DATA_START = 64
+_ALIGN = 64
+VERSION = 1
+
+
+def _align(n: int) -> int:
+    return (n + _ALIGN - 1) // _ALIGN * _ALIGN
+
+
+class Store:
+    """An open store (read-only view).
+
+    Attributes
+    ----------
+    path : str
+    info : dict
+        ``options`` (the reader options it was made with), ``source`` (the path it was imported
+        from), ``parameters``.
+    entries : list of dict
+        One per increment, in order.
+    """
+
+    def __init__(self, path: str, info: dict, entries: list[dict], index_end: int):
+        self.path = path
+        self.info = info
+        self.entries = entries
+        self._index_end = index_end
+        self._map: np.ndarray | None = None
+
+    @classmethod
+    def open(cls, path: str | os.PathLike) -> "Store":
+        """Open a store; raises :class:`CdemInputError` when it is not a valid store."""
+        path = os.fspath(path)
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(_DATA_START)
+                if len(head) < 16 + _SUPER.size or head[:16] != MAGIC:
+                    raise CdemInputError("is not a cdem store (wrong magic bytes)", path)
+                off, length, crc_index, crc_super = _SUPER.unpack(head[16:16 + _SUPER.size])
+                if zlib.crc32(head[16:16 + 20]) != crc_super:
+                    raise CdemInputError("store superblock is damaged; re-import the run "
+                                         "(cdem-post import FOLDER)", path)
+                fh.seek(off)
+                raw = fh.read(length)
+        except FileNotFoundError:
+            raise CdemInputError("no such store", path) from None
+        if len(raw) != length or zlib.crc32(raw) != crc_index:
+            raise CdemInputError("store index is damaged; re-import the run", path)
+        doc = json.loads(raw.decode("utf-8"))
+        if doc.get("version") != VERSION:
+            raise CdemInputError(f"store version {doc.get('version')} is not supported "
+                                 f"(this is version {VERSION}); re-import the run", path)
+        return cls(path, doc["info"], doc["entries"], off + length)
+
+    def array(self, i: int) -> np.ndarray:
+        """The (rows, columns) float64 matrix of increment ``i`` (a read-only memory map)."""
+        e = self.entries[i]
+        rows, ncols = e["shape"]
+        if rows * ncols == 0:
+            return np.empty((rows, ncols))
+        if self._map is None:
+            self._map = np.memmap(self.path, dtype=np.uint8, mode="r")
+        start = e["offset"]
+        return self._map[start:start + rows * ncols * 8].view(np.float64).reshape(rows, ncols)
+
+    def close(self) -> None:
+        self._map = None
+
+
+def _fsync(fh) -> None:
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+def _index_bytes(info: dict, entries: list[dict]) -> bytes:
+    return json.dumps({"version": VERSION, "info": info, "entries": entries},
+                      separators=(",", ":")).encode("utf-8")
+
+
+def _superblock(offset: int, index: bytes) -> bytes:
+    head = struct.pack("<QQI", offset, len(index), zlib.crc32(index))
+    return head + struct.pack("<I", zlib.crc32(head))
+
+
+def _write_blocks(fh, start: int, arrays: list[np.ndarray], entries: list[dict]) -> int:
+    pos = start
+    for arr, e in zip(arrays, entries):
+        arr = np.ascontiguousarray(arr, dtype="<f8")
+        pos = _align(pos)
+        fh.seek(pos)
+        fh.write(arr.tobytes())
+        e["offset"] = pos
+        e["shape"] = list(arr.shape)
+        pos += arr.nbytes
+    return pos
+
+
+def create(path: str | os.PathLike, info: dict, arrays: list[np.ndarray], entries: list[dict]) -> Store:
+    """Write a new store atomically (temp file + rename); returns it opened."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    entries = [dict(e) for e in entries]
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".cdemstore", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(MAGIC + b"\x00" * (_DATA_START - len(MAGIC)))
+            end = _write_blocks(fh, _DATA_START, arrays, entries)
+            index = _index_bytes(info, entries)
+            off = _align(end)
+            fh.seek(off)
+            fh.write(index)
+            fh.seek(16)
+            fh.write(_superblock(off, index))
+            _fsync(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return Store.open(path)
+
+
+def append(store: Store, info: dict, keep: int, arrays: list[np.ndarray], entries: list[dict]) -> Store:
+    """Keep the first ``keep`` increments of ``store``, add new ones, update ``info``.
+
+    The old data and index are never overwritten: crash-safe as described in the module doc.
+    When more than half the file would be dead space, the store is rewritten compactly instead.
+    """
+    old = store.entries[:keep]
+    live = sum(e["shape"][0] * e["shape"][1] * 8 for e in old) + sum(a.nbytes for a in arrays)
+    size = os.path.getsize(store.path)
+    if size > 2 * live + (1 << 20):
+        old_arrays = [np.array(store.array(i)) for i in range(keep)]
+        store.close()
+        return create(store.path, info, old_arrays + list(arrays), old + list(entries))
+    new_entries = [dict(e) for e in entries]
+    store.close()
+    with open(store.path, "r+b") as fh:
+        end = _write_blocks(fh, _align(max(size, store._index_end)), arrays, new_entries)
+        all_entries = old + new_entries
+        index = _index_bytes(info, all_entries)
+        off = _align(end)
+        fh.seek(off)
+        fh.write(index)
+        _fsync(fh)
+        fh.seek(16)
+        fh.write(_superblock(off, index))
+        _fsync(fh)
+    return Store.open(store.path)
