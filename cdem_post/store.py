@@ -121,7 +121,7 @@ def _write_blocks(fh, start: int, arrays: list[np.ndarray], entries: list[dict])
         arr = np.ascontiguousarray(arr, dtype="<f8")
         pos = _align(pos)
         fh.seek(pos)
-        fh.write(arr.tobytes())
+        fh.write(memoryview(arr).cast("B"))
         e["offset"] = pos
         e["shape"] = list(arr.shape)
         pos += arr.nbytes
@@ -163,7 +163,7 @@ def append(store: Store, info: dict, keep: int, arrays: list[np.ndarray], entrie
     old = store.entries[:keep]
     live = sum(e["shape"][0] * e["shape"][1] * 8 for e in old) + sum(a.nbytes for a in arrays)
     size = os.path.getsize(store.path)
-    if size > 2 * live + (1 << 20):
+    if size > 2 * live + (64 << 10):
         old_arrays = [np.array(store.array(i)) for i in range(keep)]
         store.close()
         return create(store.path, info, old_arrays + list(arrays), old + list(entries))

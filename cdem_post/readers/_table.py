@@ -84,67 +84,120 @@ def parse_table(path: str | os.PathLike, buf: np.ndarray | None = None,
         buf = read_bytes(path)
     if buf.size and (buf[:1024] == 0).any():
         raise CdemInputError("looks like a binary file, expected a text table", path)
-    starts, ends, nfields, kinds = _text.index_lines(buf)
-    data_idx = np.flatnonzero(kinds == _text.DATA)
-    if data_idx.size == 0:
+    lead = max_header_lines + 10
+    head_lines, head_offsets = _split_lines(buf, 0, lead, 4096)
+    if len(head_lines) < lead and buf.size > 4096:
+        head_lines, head_offsets = _split_lines(buf, 0, lead, 1 << 16)
+    infos = [_line_info(t) for t in head_lines[:12]]  # more are looked at below when needed
+    tail_start = max(0, buf.size - 8192)
+    tail_lines, _ = _split_lines(buf, tail_start, None, drop_first=tail_start > 0)
+    tail_infos = [_line_info(t) for t in tail_lines[-30:]]
+    data_counts = [n for kind, n, _ in infos + tail_infos if kind == _text.DATA]
+    if not data_counts:
         raise CdemInputError("holds no data rows (empty file?)", path)
-    counts = nfields[data_idx]
-    if expect_fields is None:
-        hist = np.bincount(counts)
-        best = hist.max()
-        candidates = np.flatnonzero(hist == best)
-        if candidates.size == 1:
-            ncols = int(candidates[0])
-        else:  # tie: the count of the latest data line among the tied counts
-            is_cand = np.isin(counts, candidates)
-            ncols = int(counts[np.flatnonzero(is_cand)[-1]])
-    else:
+    if expect_fields is not None:
         ncols = int(expect_fields)
-
-    # header: leading data lines that do not look like body rows
-    header_count = 0
-    for k in range(min(data_idx.size, max_header_lines + 1)):
-        li = data_idx[k]
-        if counts[k] == ncols and _line_is_numeric(buf, starts[li], ends[li]):
+    else:
+        hist = np.bincount(data_counts)
+        best = hist.max()
+        tied = set(np.flatnonzero(hist == best).tolist())
+        ncols = [n for n in data_counts if n in tied][-1]  # ties: the latest line's count
+    # header: leading lines before the first row of ncols numbers
+    body_line = None
+    header_data = 0
+    for k in range(len(head_lines)):
+        if k >= len(infos):
+            infos.append(_line_info(head_lines[k]))
+        kind, count, numeric = infos[k]
+        if kind != _text.DATA:
+            continue
+        if count == ncols and numeric:
+            body_line = k
             break
-        header_count += 1
-    if header_count >= data_idx.size:
+        header_data += 1
+        if header_data > max_header_lines:
+            break
+    if body_line is None:
+        if header_data > max_header_lines:
+            raise CdemInputError(f"more than {max_header_lines} header lines before the first row of "
+                                 f"{ncols} numbers; is this a numeric table?", path)
         raise CdemInputError(f"no row with {ncols} numeric fields found", path)
-    if header_count > max_header_lines:
-        raise CdemInputError(f"more than {max_header_lines} header lines before the first row of "
-                             f"{ncols} numbers; is this a numeric table?", path)
-    body_idx = data_idx[header_count:]
-    body_counts = counts[header_count:]
-    wrong = np.flatnonzero(body_counts != ncols)
+    values, kinds, nfound, bad = _text.parse_body(buf, head_offsets[body_line], ncols)
+    is_data = kinds == _text.DATA
+    body_lines = np.flatnonzero(is_data) + body_line + 1
+    wrong = np.flatnonzero(is_data & (nfound != ncols))
     if wrong.size:
-        li = int(body_idx[wrong[0]])
-        found = int(body_counts[wrong[0]])
-        last = li == int(data_idx[-1])
+        r = int(wrong[0])
+        found = int(nfound[r])
+        last = r == int(np.flatnonzero(is_data)[-1])
         hint = " (the file ends in a partial row: is it still being written?)" if last and found < ncols else ""
         raise CdemInputError(f"expected {ncols} fields like the rows above, found {found}{hint}",
-                             path, li + 1)
-    values, bad = _text.parse_body(buf, starts[body_idx], ends[body_idx], ncols)
+                             path, body_line + r + 1)
+    if not is_data.all():
+        values, bad = values[is_data], bad[is_data]
     bad_rows = np.flatnonzero(bad >= 0)
     if bad_rows.size:
         r = int(bad_rows[0])
-        li = int(body_idx[r])
+        line = int(body_lines[r])
         col = int(bad[r])
-        token = _decode(bytes(buf[starts[li]:ends[li]])).replace(",", " ").replace(";", " ").split()[col]
+        start = _line_offset(buf, head_offsets[body_line], line - body_line - 1)
+        end = buf.size if (nl := np.flatnonzero(buf[start:] == 10)).size == 0 else start + int(nl[0])
+        token = _tokens(_decode(bytes(buf[start:end])))[col]
         raise CdemInputError(f"field {col + 1} is {token!r}, expected a number "
                              "(digits with optional sign, decimal point and E/e/D exponent, or nan/inf)",
-                             path, li + 1)
-    header_lines = []
-    for li in range(int(body_idx[0])):
-        if kinds[li] == _text.BLANK:
-            continue
-        header_lines.append(_COMMENT_MARK.sub("", _decode(bytes(buf[starts[li]:ends[li]]))).strip())
-    return TextTable(values=values, header=header_lines, body_lines=body_idx.astype(np.int64) + 1,
-                     path=path)
+                             path, line)
+    header_lines = [_COMMENT_MARK.sub("", _decode(t)).strip() for t, (kind, _, _) in
+                    zip(head_lines[:body_line], infos[:body_line]) if kind != _text.BLANK]
+    return TextTable(values=values, header=header_lines, body_lines=body_lines.astype(np.int64), path=path)
 
 
-def _line_is_numeric(buf: np.ndarray, start: int, end: int) -> bool:
-    tokens = re.split(r"[\s,;]+", _decode(bytes(buf[start:end])).strip())
-    return all(_text.token_is_number(t) for t in tokens if t)
+#: the spellings of a number that the kernels accept (kept in step with _text._parse_token)
+_NUMBER = re.compile(r"[-+]?(?:(?:\d+\.?\d*|\.\d+)(?:[eEdD][-+]?\d+)?|nan(?:\([^)]*\))?|inf(?:inity)?)$",
+                     re.IGNORECASE)
+
+
+def _tokens(text: str) -> list[str]:
+    return [t for t in re.split(r"[\s,;]+", text.strip()) if t]
+
+
+def _line_info(raw: bytes) -> tuple[int, int, bool]:
+    """(kind, field count, all fields numeric) of one line."""
+    tokens = _tokens(_decode(raw))
+    if not tokens:
+        return _text.BLANK, 0, False
+    t = tokens[0]
+    if t[0] in "#%!" or t.startswith("//"):
+        return _text.COMMENT, 0, False
+    return _text.DATA, len(tokens), all(_NUMBER.match(x) for x in tokens)
+
+
+def _split_lines(buf: np.ndarray, start: int, limit: int | None, nbytes: int = 1 << 16,
+                 drop_first: bool = False):
+    """Up to ``limit`` lines of ``buf`` within ``nbytes`` from byte ``start``, with their offsets."""
+    chunk = bytes(buf[start:start + nbytes]) if limit is not None else bytes(buf[start:])
+    pieces = chunk.split(b"\n")
+    offsets = []
+    pos = start
+    for piece in pieces:
+        offsets.append(pos)
+        pos += len(piece) + 1
+    if limit is not None and start + len(chunk) < buf.size:
+        pieces, offsets = pieces[:-1], offsets[:-1]  # the last piece may be cut off
+    if drop_first:
+        pieces, offsets = pieces[1:], offsets[1:]
+    if pieces and pieces[-1] == b"" and (start + len(chunk) == buf.size):
+        pieces, offsets = pieces[:-1], offsets[:-1]  # after the final newline
+    if limit is not None:
+        pieces, offsets = pieces[:limit], offsets[:limit]
+    return pieces, offsets
+
+
+def _line_offset(buf: np.ndarray, start: int, k: int) -> int:
+    """Byte offset of the k-th line after the line starting at ``start``."""
+    if k == 0:
+        return start
+    nl = np.flatnonzero(buf[start:] == 10)
+    return start + int(nl[k - 1]) + 1
 
 
 _PAIR = re.compile(r"([A-Za-z_][A-Za-z0-9_\-]*)\s*[=:]?\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eEdD][-+]?\d+)?|nan|inf)")

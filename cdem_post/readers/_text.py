@@ -5,12 +5,12 @@ commas, Windows line ends, Fortran ``D`` exponents, and C's spellings of special
 (``nan``, ``-nan``, ``inf``, ``-inf``, ``infinity``, ``nan(ind)``). pandas' C parser handles
 only some of these, so we scan the bytes ourselves:
 
-1. :func:`index_lines` finds every line, its field count and whether it is blank or a comment.
-2. :func:`parse_rows` converts the chosen body lines into a float64 array, in parallel over
-   rows. Numbers whose decimal significand fits in 2**53 with a power of ten of at most 22 are
-   converted exactly here (Clinger's fast path: one correctly rounded multiply or divide);
-   the rare others are copied out and converted by numpy's correctly rounded ``strtod``, so every
-   value equals what Python's ``float()`` gives for the same text.
+:func:`parse_lines` finds and converts every line after the header into a float64 array in
+one pass, in parallel over chunks of the buffer, counting the fields of every line. Numbers
+whose decimal significand fits in 2**53 with a power of ten of at most 22 are converted exactly
+there (Clinger's fast path: one correctly rounded multiply or divide); the rare others are copied
+out and converted by numpy's correctly rounded ``strtod``, so every value equals what Python's
+``float()`` gives for the same text.
 
 Separators: any run of spaces, tabs, commas, semicolons and ``\\r`` separates fields.
 Comment lines start (after optional blanks) with ``#``, ``%``, ``!`` or ``//``.
@@ -37,71 +37,16 @@ _SLOW = 1
 _BAD = 2
 
 
-@njit(cache=True, inline="always")
-def _is_sep(c):
+def _separator_table() -> np.ndarray:
+    table = np.zeros(256, np.bool_)
     # space, tab, comma, semicolon, carriage return, form feed, vertical tab
-    return c == 32 or c == 9 or c == 44 or c == 59 or c == 13 or c == 12 or c == 11
+    for c in (32, 9, 44, 59, 13, 12, 11):
+        table[c] = True
+    return table
 
 
-@njit(cache=True)
-def index_lines(buf):
-    """Find each line of ``buf`` (uint8).
-
-    Returns
-    -------
-    starts, ends : int64 arrays
-        Byte range of each line, without its line end.
-    nfields : int32 array
-        Number of fields on the line.
-    kinds : int8 array
-        BLANK, COMMENT or DATA.
-    """
-    n = buf.shape[0]
-    nlines = 0
-    for i in range(n):
-        if buf[i] == 10:
-            nlines += 1
-    if n > 0 and buf[n - 1] != 10:
-        nlines += 1
-    starts = np.empty(nlines, np.int64)
-    ends = np.empty(nlines, np.int64)
-    nfields = np.zeros(nlines, np.int32)
-    kinds = np.zeros(nlines, np.int8)
-    line = 0
-    pos = 0
-    while pos < n:
-        start = pos
-        while pos < n and buf[pos] != 10:
-            pos += 1
-        end = pos
-        starts[line] = start
-        ends[line] = end
-        # fields
-        count = 0
-        in_field = False
-        first = -1
-        for j in range(start, end):
-            c = buf[j]
-            if _is_sep(c):
-                in_field = False
-            else:
-                if first < 0:
-                    first = j
-                if not in_field:
-                    count += 1
-                    in_field = True
-        nfields[line] = count
-        if count == 0:
-            kinds[line] = BLANK
-        else:
-            c = buf[first]
-            if c == 35 or c == 37 or c == 33 or (c == 47 and first + 1 < end and buf[first + 1] == 47):
-                kinds[line] = COMMENT
-            else:
-                kinds[line] = DATA
-        line += 1
-        pos += 1  # skip the newline
-    return starts, ends, nfields, kinds
+#: byte -> is a field separator; passed to the kernels as an argument
+SEPARATORS = _separator_table()
 
 
 @njit(cache=True, inline="always")
@@ -128,132 +73,214 @@ _INFINITY = np.array([ord(c) for c in "infinity"], np.uint8)
 
 
 @njit(cache=True)
-def _parse_token(buf, a, b):
-    """Parse buf[a:b] as a float. Returns (status, value)."""
-    sign = 1.0
-    if buf[a] == 45:  # '-'
-        sign = -1.0
-        a += 1
-    elif buf[a] == 43:  # '+'
-        a += 1
+def _special(buf, a, b, sign):
+    """buf[a:b] as nan/inf in C's spellings (case-insensitive). Returns (status, value)."""
     if a >= b:
         return _BAD, 0.0
-    c0 = _lower(buf[a])
-    if c0 == 110 or c0 == 105:  # 'n' or 'i'
-        if _match_word(buf, a, b, _INF) or _match_word(buf, a, b, _INFINITY):
-            return _OK, sign * np.inf
-        if b - a >= 3 and _match_word(buf, a, a + 3, _NAN):
-            # nan, nan(ind), nan(snan), nan(0x...) as various C libraries print them
-            if b - a == 3 or (buf[a + 3] == 40 and buf[b - 1] == 41):
-                return _OK, np.nan
-        return _BAD, 0.0
-    mant = np.uint64(0)
-    nsig = 0  # significant digits kept in mant
-    ndig = 0  # digits seen
-    dropped = False  # non-zero digits beyond what mant holds
-    exp10 = 0
-    seen_point = False
-    i = a
-    while i < b:
-        c = buf[i]
-        if 48 <= c <= 57:
-            ndig += 1
-            d = c - 48
-            if nsig < 19:
-                if nsig > 0 or d != 0:
-                    mant = mant * np.uint64(10) + np.uint64(d)
-                    nsig += 1
-                if seen_point:
-                    exp10 -= 1
-            else:
-                if d != 0:
-                    dropped = True
-                if not seen_point:
-                    exp10 += 1
-        elif c == 46 and not seen_point:  # '.'
-            seen_point = True
-        else:
-            break
+    if _match_word(buf, a, b, _INF) or _match_word(buf, a, b, _INFINITY):
+        return _OK, sign * np.inf
+    if b - a >= 3 and _match_word(buf, a, a + 3, _NAN):
+        # nan, nan(ind), nan(snan), nan(0x...) as various C libraries print them
+        if b - a == 3 or (buf[a + 3] == 40 and buf[b - 1] == 41):
+            return _OK, np.nan
+    return _BAD, 0.0
+
+
+@njit(cache=True, inline="always")
+def _field_end(buf, i, n, cls):
+    while i < n and cls[buf[i]] == 0:
         i += 1
+    return i
+
+
+@njit(cache=True, inline="always")
+def _scan_number(buf, a, n, cls):
+    """Read the field that starts at ``a`` (not a separator) as a number, in one pass.
+
+    Returns ``(status, value, end)``: status _OK, _SLOW (valid, but left for numpy's strtod)
+    or _BAD; ``end`` is the position after the field.
+    """
+    i = a
+    sign = 1.0
+    c = buf[i]
+    if c == 45:  # '-'
+        sign = -1.0
+        i += 1
+    elif c == 43:  # '+'
+        i += 1
+    # all digits go into one int64; more than 18 could overflow and go to the slow path
+    mant = 0
+    d0 = i
+    while i < n:
+        d = np.int64(buf[i]) - 48
+        if d < 0 or d > 9:
+            break
+        mant = mant * 10 + d
+        i += 1
+    ndig = i - d0
+    exp10 = 0
+    if i < n and buf[i] == 46:  # '.'
+        i += 1
+        f0 = i
+        while i < n:
+            d = np.int64(buf[i]) - 48
+            if d < 0 or d > 9:
+                break
+            mant = mant * 10 + d
+            i += 1
+        ndig += i - f0
+        exp10 = f0 - i
     if ndig == 0:
-        return _BAD, 0.0
-    if i < b:
-        c = _lower(buf[i])
+        end = _field_end(buf, i, n, cls)
+        if i > d0:  # a lone '.'
+            return _BAD, 0.0, end
+        status, value = _special(buf, i, end, sign)
+        return status, value, end
+    if i < n and cls[buf[i]] == 0:
+        c = buf[i] | 32  # lower case
         if c != 101 and c != 100:  # 'e' or 'd'
-            return _BAD, 0.0
+            return _BAD, 0.0, _field_end(buf, i, n, cls)
         i += 1
         esign = 1
-        if i < b and (buf[i] == 45 or buf[i] == 43):
+        if i < n and (buf[i] == 45 or buf[i] == 43):
             if buf[i] == 45:
                 esign = -1
             i += 1
-        if i >= b:
-            return _BAD, 0.0
+        e0 = i
         e = 0
-        while i < b:
-            c = buf[i]
-            if not (48 <= c <= 57):
-                return _BAD, 0.0
+        while i < n:
+            d = np.int64(buf[i]) - 48
+            if d < 0 or d > 9:
+                break
             if e < 100000:
-                e = e * 10 + (c - 48)
+                e = e * 10 + d
             i += 1
+        if i == e0 or (i < n and cls[buf[i]] == 0):
+            return _BAD, 0.0, _field_end(buf, i, n, cls)
         exp10 += esign * e
-    if mant == 0 and not dropped:
-        return _OK, sign * 0.0
-    if dropped or mant > np.uint64(9007199254740992) or exp10 > 22 or exp10 < -22:
-        return _SLOW, 0.0
+    if ndig > 18:
+        return _SLOW, 0.0, i
+    if mant == 0:
+        return _OK, sign * 0.0, i
+    if mant > 9007199254740992 or exp10 > 22 or exp10 < -22:
+        return _SLOW, 0.0, i
     m = float(mant)
     if exp10 >= 0:
-        return _OK, sign * (m * _POW10[exp10])
-    return _OK, sign * (m / _POW10[-exp10])
-
-
-@njit(cache=True, parallel=True)
-def parse_rows(buf, starts, ends, ncols):
-    """Parse the given lines into an (nrows, ncols) float64 array.
-
-    Every line must hold exactly ``ncols`` fields (the caller checked the counts).
-
-    Returns
-    -------
-    out : (nrows, ncols) float64
-    bad : (nrows,) int32
-        -1, or the 0-based column of the first field of that row that is not a number.
-    slow : (nrows,) int32
-        Number of fields of that row left for :func:`finish_slow` (NaN placeholders in out).
-    """
-    nrows = starts.shape[0]
-    out = np.empty((nrows, ncols), np.float64)
-    bad = np.full(nrows, -1, np.int32)
-    slow = np.zeros(nrows, np.int32)
-    for r in prange(nrows):
-        pos = starts[r]
-        end = ends[r]
-        col = 0
-        while pos < end and col < ncols:
-            while pos < end and _is_sep(buf[pos]):
-                pos += 1
-            a = pos
-            while pos < end and not _is_sep(buf[pos]):
-                pos += 1
-            if a == pos:
-                break
-            status, value = _parse_token(buf, a, pos)
-            if status == _BAD:
-                if bad[r] < 0:
-                    bad[r] = col
-                out[r, col] = np.nan
-            elif status == _SLOW:
-                slow[r] += 1
-                out[r, col] = np.nan
-            else:
-                out[r, col] = value
-            col += 1
-    return out, bad, slow
+        return _OK, sign * (m * _POW10[exp10]), i
+    return _OK, sign * (m / _POW10[-exp10]), i
 
 
 @njit(cache=True)
-def collect_slow(buf, starts, ends, ncols, rows, nslow):
+def _parse_token(buf, a, b, cls):
+    """Parse the whole of buf[a:b] as one number. Returns (status, value)."""
+    if a >= b or cls[buf[a]] != 0:
+        return _BAD, 0.0
+    status, value, end = _scan_number(buf, a, b, cls)
+    if end != b:
+        return _BAD, 0.0
+    return status, value
+
+
+@njit(cache=True, parallel=True)
+def parse_lines(buf, body_start, ncols, cls):
+    """Parse every line of ``buf[body_start:]`` into an (nlines, ncols) float64 array.
+
+    One pass, in parallel over 64 chunks of the buffer: a chunk first counts the lines that
+    start in it (so each knows its first row), then parses them. ``cls`` maps a byte to 0
+    (part of a field), 1 (separator) or 2 (line end).
+
+    Returns
+    -------
+    out : (nlines, ncols) float64
+    kinds : (nlines,) int8
+        BLANK, COMMENT or DATA; only DATA rows of ``out`` are meaningful.
+    nfound : (nlines,) int32
+        Fields found on the line; a DATA row is valid only when this equals ``ncols``.
+    bad : (nlines,) int32
+        -1, or the 0-based column of the first field that is not a number.
+    slow : (nlines,) int32
+        Fields of the line left for :func:`collect_slow` (NaN placeholders in ``out``).
+    starts, ends : (nlines,) int64
+        Byte range of each line without its line end.
+    """
+    n = buf.shape[0]
+    nchunks = 64
+    span = n - body_start
+    size = (span + nchunks - 1) // nchunks
+    counts = np.zeros(nchunks + 1, np.int64)
+    for c in prange(nchunks):
+        a = min(body_start + c * size, n)
+        b = min(a + size, n)
+        # lines starting in [a, b): the first line, and one after each newline in [a-1, b-1)
+        k = 1 if (c == 0 and a < n) else 0
+        for i in range(max(a - 1, body_start), b - 1):
+            if buf[i] == 10:
+                k += 1
+        counts[c + 1] = k
+    first = np.cumsum(counts)
+    nlines = first[nchunks]
+    out = np.empty((nlines, ncols), np.float64)
+    kinds = np.zeros(nlines, np.int8)
+    nfound = np.zeros(nlines, np.int32)
+    bad = np.full(nlines, -1, np.int32)
+    slow = np.zeros(nlines, np.int32)
+    starts = np.empty(nlines, np.int64)
+    ends = np.empty(nlines, np.int64)
+    for c in prange(nchunks):
+        a = min(body_start + c * size, n)
+        b = min(a + size, n)
+        row = first[c]
+        p = a
+        while p < b:
+            if not (p == body_start or buf[p - 1] == 10):
+                p += 1
+                continue
+            # a line starts at p
+            starts[row] = p
+            pos = p
+            col = 0
+            kind = BLANK
+            while pos < n:
+                ch = cls[buf[pos]]
+                if ch == 2:
+                    break
+                if ch == 1:
+                    pos += 1
+                    continue
+                t0 = pos
+                if col == 0:
+                    c0 = buf[t0]
+                    if c0 == 35 or c0 == 37 or c0 == 33 or (c0 == 47 and t0 + 1 < n and buf[t0 + 1] == 47):
+                        kind = COMMENT
+                        while pos < n and buf[pos] != 10:
+                            pos += 1
+                        break
+                    kind = DATA
+                if col >= ncols:
+                    pos = _field_end(buf, pos, n, cls)
+                else:
+                    status, value, pos = _scan_number(buf, t0, n, cls)
+                    if status == _OK:
+                        out[row, col] = value
+                    else:
+                        out[row, col] = np.nan
+                        if status == _SLOW:
+                            slow[row] += 1
+                        elif bad[row] < 0:
+                            bad[row] = col
+                col += 1
+            ends[row] = pos
+            kinds[row] = kind
+            nfound[row] = col
+            for j in range(col, ncols):
+                out[row, j] = np.nan
+            row += 1
+            p = pos + 1
+    return out, kinds, nfound, bad, slow, starts, ends
+
+
+@njit(cache=True)
+def collect_slow(buf, starts, ends, ncols, rows, nslow, sep, cls):
     """Copy the slow tokens of the given rows into fixed-width slots (``D`` exponents as ``e``).
 
     Returns the slots (nslow, SLOW_TOKEN_BYTES) uint8 and the flat index of each token in the
@@ -268,14 +295,14 @@ def collect_slow(buf, starts, ends, ncols, rows, nslow):
         end = ends[r]
         col = 0
         while pos < end and col < ncols:
-            while pos < end and _is_sep(buf[pos]):
+            while pos < end and sep[buf[pos]]:
                 pos += 1
             a = pos
-            while pos < end and not _is_sep(buf[pos]):
+            while pos < end and not sep[buf[pos]]:
                 pos += 1
             if a == pos:
                 break
-            status, value = _parse_token(buf, a, pos)
+            status, value = _parse_token(buf, a, pos, cls)
             if status == _SLOW:
                 length = min(pos - a, SLOW_TOKEN_BYTES)
                 for j in range(length):
@@ -289,19 +316,29 @@ def collect_slow(buf, starts, ends, ncols, rows, nslow):
     return slots, where
 
 
-def parse_body(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, ncols: int):
-    """Parse body lines; returns (values, bad) with slow tokens already converted.
+def _class_table() -> np.ndarray:
+    table = np.where(SEPARATORS, 1, 0).astype(np.int8)
+    table[10] = 2
+    return table
 
-    ``bad`` is the per-row column index of the first non-numeric field (-1 where none).
+
+#: byte -> 0 field character, 1 separator, 2 line end
+BYTE_CLASSES = _class_table()
+
+
+def parse_body(buf: np.ndarray, body_start: int, ncols: int):
+    """Parse the lines from ``body_start`` on, slow tokens included.
+
+    Returns (values, kinds, nfound, bad) as :func:`parse_lines` does.
     """
-    out, bad, slow = parse_rows(buf, starts, ends, ncols)
+    out, kinds, nfound, bad, slow, starts, ends = parse_lines(buf, body_start, ncols, BYTE_CLASSES)
     nslow = int(slow.sum())
     if nslow:
         rows = np.flatnonzero(slow).astype(np.int64)
-        slots, where = collect_slow(buf, starts, ends, ncols, rows, nslow)
+        slots, where = collect_slow(buf, starts, ends, ncols, rows, nslow, SEPARATORS, BYTE_CLASSES)
         values = slots.view(f"S{SLOW_TOKEN_BYTES}").ravel().astype(np.float64)
         out.reshape(-1)[where] = values
-    return out, bad
+    return out, kinds, nfound, bad
 
 
 def token_is_number(token: str) -> bool:
@@ -309,5 +346,5 @@ def token_is_number(token: str) -> bool:
     data = np.frombuffer(token.encode("ascii", "replace"), np.uint8)
     if data.size == 0:
         return False
-    status, _ = _parse_token(data, 0, data.size)
+    status, _ = _parse_token(data, 0, data.size, BYTE_CLASSES)
     return status != _BAD

@@ -127,7 +127,10 @@ def select_columns(values: np.ndarray, names: tuple[str, ...], path: str,
     order += [kept.index(n) for n in STRESS_COLUMNS if n in kept]
     order += [i for i, n in enumerate(kept) if n not in CORE_COLUMNS + STRESS_COLUMNS]
     cols = np.asarray(keep)[order]
-    out = np.ascontiguousarray(values[:, cols])
+    if np.array_equal(cols, np.arange(values.shape[1])):
+        out = values  # already in the standard order: no copy
+    else:
+        out = np.ascontiguousarray(values[:, cols])
     out_names = tuple(kept[i] for i in order)
     check_core(out, path, body_lines)
     return out, out_names

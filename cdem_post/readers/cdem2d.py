@@ -95,7 +95,7 @@ class Cdem2DFolderReader(Reader):
         return out
 
     def read(self, frame: FrameInfo) -> RawIncrement:
-        table = _table.parse_table(frame.path, expect_fields=None if self.columns is None else len(self.columns))
+        table = _table.parse_table(frame.path)
         names = layout_for(table.values.shape[1], self.columns, frame.path)
         values, out_names = select_columns(table.values, names, frame.path, table.body_lines)
         meta = _table.header_metadata(table.header)

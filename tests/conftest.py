@@ -1,0 +1,54 @@
+"""Shared factories for the tests."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cdem_engine import writers
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = REPO.parent / "shared" / "data"
+FTB = SHARED_DATA / "FTB.txt"
+
+
+def round6(a):
+    """Values as they come back from the writer's %.6f text."""
+    return np.array([float("%.6f" % v) for v in np.asarray(a, dtype=float)])
+
+
+def make_elements(n: int, seed: int = 0, stress: bool = False) -> dict:
+    rng = np.random.default_rng(seed)
+    cols = {"x": round6(rng.uniform(0, 10_000, n)), "y": round6(rng.uniform(0, 5_000, n)),
+            "radius": rng.choice([50.0, 75.0, 100.0, 125.0], n), "layer": rng.integers(0, 25, n)}
+    if stress:
+        for k in ("sxx", "syy", "sxy"):
+            cols[k] = np.array([float("%.6e" % v) for v in rng.normal(0, 1e7, n)])
+    return cols
+
+
+def write_run(folder: Path, counts=(50, 50, 60), seed: int = 0, stress: bool = False,
+              parameters: dict | None = None) -> list[dict]:
+    """Write a run folder with increments of the given row counts (growth appended)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    base = make_elements(max(counts), seed, stress)
+    out = []
+    for k, n in enumerate(counts):
+        cols = {c: v[:n].copy() for c, v in base.items()}
+        cols["x"] = round6(cols["x"] + 10.0 * k)
+        writers.write_increment(folder, k, step=100 * k, time_s=2.5 * k, displacement=10.0 * k, columns=cols)
+        out.append(cols)
+    if parameters is not None:
+        writers.write_key_values(folder / writers.PARAMETERS_FILE, parameters, "test parameters")
+    return out
+
+
+@pytest.fixture
+def small_run(tmp_path):
+    folder = tmp_path / "run"
+    cols = write_run(folder, parameters={"equilibration_increment": 1, "display_interval": 10.0,
+                                         "max_radius_m": 125.0})
+    return folder, cols
