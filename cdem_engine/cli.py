@@ -34,7 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--display-interval", type=float, default=d.display_interval_m,
                    help="fault displacement per increment (m)")
     s.add_argument("--increments", type=int, default=d.increments, help="increments after equilibration")
-    s.add_argument("--spacing", type=float, default=d.spacing_m, help="packing spacing (m)")
+    s.add_argument("--unit-scaling", type=float, default=d.unit_scaling_m,
+                   help="metres per model unit: radii are 0.05-0.125 units times this (m)")
     s.add_argument("--seed", type=int, default=d.seed)
     return ap
 
@@ -45,13 +46,14 @@ def main(argv: list[str] | None = None) -> int:
         problems = []
         if not 1 <= args.fault_dip <= 89:
             problems.append(f"--fault-dip {args.fault_dip}: expected 1 to 89 degrees")
-        for name in ("width", "height", "zone", "display_interval", "spacing"):
+        for name in ("width", "height", "zone", "display_interval", "unit_scaling"):
             if getattr(args, name) <= 0:
                 problems.append(f"--{name.replace('_', '-')} {getattr(args, name)}: expected a length > 0 m")
         if args.increments < 1:
             problems.append(f"--increments {args.increments}: expected at least 1")
-        if args.spacing * 3 > min(args.width, args.height):
-            problems.append(f"--spacing {args.spacing}: too coarse for a {args.width} x {args.height} m box")
+        if 0.125 * args.unit_scaling * 6 > min(args.width, args.height):
+            problems.append(f"--unit-scaling {args.unit_scaling}: elements too large for a "
+                            f"{args.width} x {args.height} m box")
         if problems:
             for p in problems:
                 print(f"cdem-engine: error: {p}", file=sys.stderr)
@@ -59,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         p = SyntheticNormalFault(width_m=args.width, height_m=args.height, fault_x_m=args.fault_x,
                                  fault_dip_deg=args.fault_dip, zone_m=args.zone,
                                  display_interval_m=args.display_interval, increments=args.increments,
-                                 spacing_m=args.spacing, seed=args.seed)
+                                 unit_scaling_m=args.unit_scaling, seed=args.seed)
         out = write_synthetic_normal_fault(args.out, p)
         print(out)
     return 0

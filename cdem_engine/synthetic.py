@@ -1,11 +1,12 @@
 """Kinematic synthetic runs: a run folder from a prescribed displacement field, no DEM physics.
 
 For testing and demonstrating post-processing on a known deformation: an assembly of
-non-overlapping circular elements (a jittered hexagonal packing with the four cdem radii scaled
-to fit) in ``width_m`` × ``height_m``, 24 equal layers, a base and two lateral walls (layer 0),
+circular elements of cdem's four radii (times the unit scaling), densely packed by overlap
+relaxation, in ``width_m`` × ``height_m``, 24 equal layers, a base and two lateral walls (layer 0),
 displaced increment by increment by a planar normal fault through the base. The hanging wall
-(above a plane of dip ``fault_dip_deg`` through ``(fault_x_m, 0)``, dipping towards +x) moves
-down the dip by the boundary displacement; across a zone of half-width ``zone_m`` the
+(above a plane of dip ``fault_dip_deg`` through ``(fault_x_m, 0)``, dipping towards +x, so the
+fault reaches the top at ``fault_x_m - height_m / tan(dip)``) and the base and right wall under
+it move down the dip by the boundary displacement; across a zone of half-width ``zone_m`` the
 displacement ramps smoothly (a logistic profile), which gives a localised, known shear zone.
 Increment 0 is the initial state, increment 1 ends a short "equilibration" (a uniform vertical
 compaction of ``compaction`` strain), then each increment adds ``display_interval_m``.
@@ -40,26 +41,51 @@ class SyntheticNormalFault:
     display_interval_m: float = 50.0
     increments: int = 20  # after equilibration
     compaction: float = 0.002
-    spacing_m: float = 190.0
+    unit_scaling_m: float = 1000.0  # radii are cdem's 0.05-0.125 units times this
+    packing_fraction: float = 0.80
     seed: int = 1
 
 
-def hex_packing(width_m: float, height_m: float, spacing_m: float, rng: np.random.Generator):
-    """Centres and radii of a jittered hexagonal packing (no two elements overlap)."""
-    dy = spacing_m * np.sqrt(3) / 2
-    ny = int(height_m // dy)
-    nx = int(width_m // spacing_m)
-    j, i = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
-    x = (i + 0.5 + 0.5 * (j % 2)) * spacing_m
-    y = (j + 0.5) * dy
-    keep = x < width_m - spacing_m / 4
-    x, y = x[keep], y[keep]
-    scale = spacing_m / (2 * max(RADII_UNITS)) * 0.8  # largest radius = 0.4 spacing
-    radius = rng.choice(np.array(RADII_UNITS) * scale, size=x.size)
-    free = spacing_m / 2 - radius  # jitter keeps every gap positive
-    ang = rng.uniform(0, 2 * np.pi, x.size)
-    amp = rng.uniform(0, 0.9, x.size) * free
-    return x + amp * np.cos(ang), y + amp * np.sin(ang), radius
+def relaxed_packing(width_m: float, height_m: float, radii_m, fraction: float, rng: np.random.Generator,
+                    iterations: int = 1500):
+    """A dense random packing of disks in a box, by repeatedly pushing overlapping pairs apart.
+
+    Disks of the given radii (drawn uniformly) are placed at random to cover ``fraction`` of the
+    box, then each iteration moves both disks of every overlapping pair apart by half their
+    overlap and clamps them into the box. Neighbouring disks end up (nearly) touching, as in a
+    settled DEM assembly; remaining overlaps are a few per cent of a radius.
+    """
+    from scipy.spatial import cKDTree
+
+    radii_m = np.asarray(radii_m, dtype=float)
+    mean_area = np.pi * np.mean(radii_m ** 2)
+    n = int(fraction * width_m * height_m / mean_area)
+    r = rng.choice(radii_m, size=n)
+    x = rng.uniform(r, width_m - r)
+    y = rng.uniform(r, height_m - r)
+    reach = 2 * radii_m.max()
+    for _ in range(iterations):
+        pairs = cKDTree(np.column_stack([x, y])).query_pairs(reach, output_type="ndarray")
+        if pairs.size == 0:
+            break
+        i, j = pairs[:, 0], pairs[:, 1]
+        dx, dy = x[j] - x[i], y[j] - y[i]
+        d = np.hypot(dx, dy)
+        overlap = r[i] + r[j] - d
+        hit = overlap > 0
+        if not hit.any():
+            break
+        i, j, dx, dy, d, overlap = i[hit], j[hit], dx[hit], dy[hit], np.maximum(d[hit], 1e-9), overlap[hit]
+        push = 0.5 * overlap / d
+        mx = np.zeros(n)
+        my = np.zeros(n)
+        np.add.at(mx, i, -push * dx)
+        np.add.at(my, i, -push * dy)
+        np.add.at(mx, j, push * dx)
+        np.add.at(my, j, push * dy)
+        x = np.clip(x + mx, r, width_m - r)
+        y = np.clip(y + my, r, height_m - r)
+    return x, y, r
 
 
 def wall_elements(width_m: float, height_m: float, radius_m: float):
@@ -79,7 +105,8 @@ def write_synthetic_normal_fault(folder: str | os.PathLike, p: SyntheticNormalFa
     folder = os.fspath(folder)
     os.makedirs(folder, exist_ok=True)
     rng = np.random.default_rng(p.seed)
-    x, y, r = hex_packing(p.width_m, p.height_m, p.spacing_m, rng)
+    x, y, r = relaxed_packing(p.width_m, p.height_m, np.array(RADII_UNITS) * p.unit_scaling_m,
+                              p.packing_fraction, rng)
     layer = np.minimum((y / (p.height_m / PREGROWTH_LAYERS)).astype(np.int64) + 1, PREGROWTH_LAYERS)
     wr = float(r.max())
     wx, wy, side = wall_elements(p.width_m, p.height_m, wr)
@@ -91,8 +118,8 @@ def write_synthetic_normal_fault(folder: str | os.PathLike, p: SyntheticNormalFa
     side = np.concatenate([np.full(x.size, np.nan), side])  # 0 base, -1 left, +1 right wall
     dip = np.radians(p.fault_dip_deg)
     direction = np.array([np.cos(dip), -np.sin(dip)])
-    # signed distance from the fault plane, positive in the hanging wall
-    normal = np.array([np.sin(dip), -np.cos(dip)])
+    # signed distance from the fault plane x = fault_x - y / tan(dip), positive in the hanging wall
+    normal = np.array([np.sin(dip), np.cos(dip)])
     dist = (x0 - p.fault_x_m) * normal[0] + y0 * normal[1]
     weight = 1.0 / (1.0 + np.exp(-dist / (p.zone_m / 4)))
     hanging_wall_walls = is_wall & (((side == 0) & (x0 > p.fault_x_m)) | (side == 1))

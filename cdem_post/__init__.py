@@ -12,9 +12,16 @@ from cdem_post.errors import CdemInputError, IdentityError
 from cdem_post.importer import import_run
 from cdem_post.run import Increment, Run, open_run as open
 
+
+def from_arrays(increments, parameters: dict | None = None) -> Run:
+    """A run from increments given as dicts of arrays (see :mod:`cdem_post.readers.memory`)."""
+    from cdem_post.readers.memory import ArrayReader
+
+    return Run(ArrayReader(increments, parameters))
+
 try:
     __version__ = _version("cdem-toolkit")
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
-__all__ = ["open", "import_run", "Run", "Increment", "CdemInputError", "IdentityError", "__version__"]
+__all__ = ["open", "from_arrays", "import_run", "Run", "Increment", "CdemInputError", "IdentityError", "__version__"]

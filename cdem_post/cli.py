@@ -11,19 +11,28 @@ from cdem_post import __version__
 from cdem_post.errors import CdemInputError
 
 EPILOG = """examples:
-  cdem-post import sample_runs/normal-fault
-  cdem-post import sample_runs/normal-fault --json
+  cdem-post import sample_runs/synthetic-normal-fault
+  cdem-post import RUN --json
   cdem-post import RUN --pattern 'inc_*.dat' --columns x,y,radius,layer,sxx,syy,sxy
   cdem-post import FTB.txt                      (a displacement table: reference + deformed)
+  cdem-post strain RUN --increment last --out strain.csv
+  cdem-post strain FTB.txt --increment 1 --reference 0 --frame lagrangian --out ftb_strain.csv
+  cdem-post displacement RUN --increment 20 --reference incremental --out disp.csv
+  cdem-post export-sspx RUN --increment last --layout cdem --out run_sspx.txt
+  cdem-post biaxial runs/biaxial_* --out calibration/
+  cdem-post repose runs/repose
 """
+
+ANALYSES = ("displacement", "strain", "stress", "uplift")
 
 
 def add_reader_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("reading")
     g.add_argument("--pattern", help="glob of increment file names (default 'modelresults*.txt')")
     g.add_argument("--columns", help="column map, e.g. x,y,radius,layer,sxx,syy,sxy ('-' skips a column)")
-    g.add_argument("--layout", choices=["points", "cdem"],
-                   help="displacement-table layout: points = x y ux uy, cdem = layer x0 y0 ux uy radius")
+    g.add_argument("--table-layout", choices=["points", "cdem"],
+                   help="layout of a displacement table read as input: points = x y ux uy, "
+                        "cdem = layer x0 y0 ux uy radius (default: from the column count)")
     g.add_argument("--table-frame", choices=["eulerian", "lagrangian"],
                    help="whether a points table's x y are current (eulerian, default) or reference positions")
     g.add_argument("--match-identity", action="store_true",
@@ -32,7 +41,32 @@ def add_reader_options(p: argparse.ArgumentParser) -> None:
 
 
 def reader_options(args) -> dict:
-    return {"pattern": args.pattern, "columns": args.columns, "layout": args.layout, "frame": args.table_frame}
+    return {"pattern": args.pattern, "columns": args.columns, "layout": args.table_layout, "frame": args.table_frame}
+
+
+def open_from_args(args, path=None):
+    import cdem_post
+
+    return cdem_post.open(path or args.path, store=args.store, identity="match" if args.match_identity else "strict",
+                          **reader_options(args))
+
+
+def sub(subparsers, name, help, description):
+    return subparsers.add_parser(name, help=help, description=description, epilog=EPILOG,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def add_increment_options(p, reference=True, frame=False):
+    p.add_argument("--increment", default="last", help="0-based increment index or 'last' (default); for a "
+                   "displacement table 0 is the reference and 1 the deformed state")
+    if reference:
+        p.add_argument("--reference", default="total",
+                       help="total (end of equilibration, default), incremental (--lag increments before) "
+                            "or a 0-based index")
+        p.add_argument("--lag", type=int, default=5, help="increments back for --reference incremental (default 5)")
+    if frame:
+        p.add_argument("--frame", choices=["eulerian", "lagrangian"], default="eulerian",
+                       help="positions of the current increment (eulerian, default) or of the reference")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,18 +74,148 @@ def build_parser() -> argparse.ArgumentParser:
                                  "(cdem2D / cdem-engine run folders, displacement tables).",
                                  epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    p = sub.add_parser("import", help="read a run once into a compact store and print its summary",
-                       description="Parse every increment of a run folder (or a displacement table) once "
-                                   "and keep them in a store that reopens in milliseconds. Re-importing a "
-                                   "grown folder parses only the new increments.",
-                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sp = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = sub(sp, "import", "read a run once into a compact store and print its summary",
+            "Parse every increment of a run folder (or a displacement table) once and keep them in a store "
+            "that reopens in milliseconds. Re-importing a grown folder parses only the new increments.")
     p.add_argument("path", help="run folder or displacement table")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_reader_options(p)
     p.set_defaults(func=cmd_import)
+
+    for name, text in (("displacement", "element displacement since a reference (m)"),
+                       ("strain", "finite strain by least squares over neighbours"),
+                       ("stress", "principal stresses from the stress columns (Pa)"),
+                       ("uplift", "uplift/subsidence: total vertical displacement (m)")):
+        p = sub(sp, name, f"{text}, one CSV row per element", f"Compute {text} for one increment and write a "
+                "CSV table with one row per element (columns named with units).")
+        p.add_argument("path", help="run folder, store or displacement table")
+        add_increment_options(p, reference=name != "stress", frame=name == "strain")
+        if name == "strain":
+            p.add_argument("--cutoff", type=float, help="neighbour distance (m); default 2 x the maximum radius")
+            p.add_argument("--include-walls", action="store_true", help="fit and use wall elements too")
+            p.add_argument("--max-condition", type=float, default=50.0,
+                           help="fits with a larger condition number are flagged (default 50)")
+        p.add_argument("--out", help="CSV file to write (default: standard output)")
+        add_reader_options(p)
+        p.set_defaults(func=cmd_analysis, analysis=name)
+
+    p = sub(sp, "export-sspx", "write an SSPX displacement table", "Write an SSPX text table of element "
+            "displacements: points layout x y ux uy (m), or the cdem layout layer x0 y0 ux uy radius.")
+    p.add_argument("path", help="run folder, store or displacement table")
+    add_increment_options(p, frame=True)
+    p.add_argument("--layout", dest="sspx_layout", choices=["points", "cdem"], default="points",
+                   help="points: x y ux uy (default); cdem: layer x0 y0 ux uy radius (like FTB.txt)")
+    p.add_argument("--include-walls", action="store_true", help="write wall elements too")
+    p.add_argument("--out", required=True, help="file to write")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_export_sspx)
+
+    p = sub(sp, "biaxial", "calibrate: stress-strain, Mohr circles, C and phi from biaxial runs",
+            "From biaxial runs (one per confining pressure): the sample's stress-strain curves, failure "
+            "(peak) points, Mohr circles and the tangent Mohr-Coulomb envelope with bulk cohesion C and "
+            "friction angle phi.")
+    p.add_argument("folders", nargs="+", help="biaxial run folders")
+    p.add_argument("--out", required=True, help="folder for the tables and plots (created)")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_biaxial)
+
+    p = sub(sp, "repose", "repose angle of a repose-collapse run", "Fit lines to the surface of the final "
+            "slope of a repose-collapse run and print the repose angle with its standard error.")
+    p.add_argument("path", help="run folder")
+    p.add_argument("--increment", default="last", help="0-based increment index or 'last' (default)")
+    p.add_argument("--out", help="CSV file for the surface points")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_repose)
     return ap
+
+
+def _write_or_print(df, out) -> None:
+    from cdem_post.export import write_csv
+
+    if out:
+        print(write_csv(df, out))
+    else:
+        df.to_csv(sys.stdout, index=False, float_format="%.12g")
+
+
+def cmd_analysis(args) -> int:
+    from cdem_post import analysis
+
+    run = open_from_args(args)
+    if args.analysis == "stress":
+        df = analysis.stress(run, args.increment)
+    elif args.analysis == "strain":
+        df = analysis.strain(run, args.increment, args.reference, frame=args.frame, cutoff_m=args.cutoff,
+                             include_walls=args.include_walls, max_condition=args.max_condition, lag=args.lag)
+        bad = int((~df["well_conditioned"] & df["valid"]).sum())
+        print(f"strain: {int(df['valid'].sum())} of {len(df)} elements fitted, {bad} flagged "
+              "ill-conditioned (well_conditioned = False)", file=sys.stderr)
+    else:
+        fn = getattr(analysis, args.analysis)
+        df = fn(run, args.increment, args.reference, lag=args.lag)
+    _write_or_print(df, args.out)
+    return 0
+
+
+def cmd_export_sspx(args) -> int:
+    from cdem_post.export import export_sspx
+
+    run = open_from_args(args)
+    res = export_sspx(run, args.out, args.increment, args.reference, layout=args.sspx_layout, frame=args.frame,
+                      include_walls=args.include_walls, lag=args.lag)
+    print(f"{res.rows} elements written; left out: {res.skipped_walls} wall elements, {res.skipped_absent} "
+          "without a displacement (absent at the reference or now)", file=sys.stderr)
+    print(res.path)
+    return 0
+
+
+def cmd_biaxial(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from cdem_post.analysis.calibration import biaxial_calibration
+    from cdem_post.export import write_csv
+    from cdem_post.render.calibration import plot_mohr, plot_stress_strain
+
+    runs = [open_from_args(args, f) for f in args.folders]
+    curves, points, fit = biaxial_calibration(runs)
+    os.makedirs(args.out, exist_ok=True)
+    paths = [write_csv(curves, os.path.join(args.out, "biaxial_curves.csv")),
+             write_csv(points, os.path.join(args.out, "failure_points.csv"))]
+    fig, ax = plt.subplots(figsize=(7, 5))
+    plot_stress_strain(ax, curves, points)
+    paths.append(os.path.abspath(os.path.join(args.out, "stress_strain.png")))
+    fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(8, 5))
+    plot_mohr(ax, points, fit)
+    paths.append(os.path.abspath(os.path.join(args.out, "mohr_circles.png")))
+    fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    err = lambda v: "" if not v == v else f" ± {v:.3g}"  # noqa: E731  (NaN below 3 tests)
+    print(f"bulk cohesion C = {fit.cohesion_pa / 1e6:.4g} MPa{err(fit.cohesion_err_pa / 1e6)}")
+    print(f"friction angle phi = {fit.friction_angle_deg:.2f}{err(fit.friction_angle_err_deg)} degrees "
+          f"({fit.points} tests, R^2 = {fit.r_squared:.4f})")
+    for p in paths:
+        print(p)
+    return 0
+
+
+def cmd_repose(args) -> int:
+    from cdem_post.analysis.calibration import repose_angle
+
+    run = open_from_args(args)
+    res = repose_angle(run, args.increment)
+    for _, f in res.flanks.iterrows():
+        print(f"{f['flank']} flank: {f['angle_deg']:.2f} ± {f['angle_err_deg']:.2f} degrees ({f['points']} surface points)")
+    print(f"repose angle = {res.angle_deg:.2f} ± {res.angle_err_deg:.2f} degrees")
+    if args.out:
+        _write_or_print(res.surface, args.out)
+    return 0
 
 
 def cmd_import(args) -> int:

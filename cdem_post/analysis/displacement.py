@@ -1,0 +1,110 @@
+"""Displacement of elements between a reference increment and the current one (BRIEF §4).
+
+- *total*: current vs the increment that ends equilibration (``run.equilibration_increment``;
+  the first increment when the run does not say);
+- *incremental*: current vs ``lag`` increments before (default 5, clipped at the first);
+- or any chosen increment index.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from cdem_post.errors import CdemInputError
+from cdem_post.run import Increment, Run
+
+REFERENCE_KINDS = ("total", "incremental")
+DEFAULT_LAG = 5
+
+
+def resolve_index(run: Run, index, what: str = "increment") -> int:
+    """An increment index from an int (negative allowed) or ``"last"``."""
+    if isinstance(index, str):
+        text = index.strip().lower()
+        if text == "last":
+            return len(run) - 1
+        try:
+            index = int(text)
+        except ValueError:
+            raise CdemInputError(f"{what} {index!r}: expected a 0-based index or 'last'") from None
+    n = len(run)
+    i = int(index)
+    if not -n <= i < n:
+        raise CdemInputError(f"{what} {index}: the run has {n} increments (0 to {n - 1}, or 'last')")
+    return i % n
+
+
+def resolve_reference(run: Run, current: int, reference="total", lag: int = DEFAULT_LAG) -> int:
+    """The index of the reference increment.
+
+    Parameters
+    ----------
+    reference : "total", "incremental", int or str of an int
+        ``total`` → the end of equilibration (or increment 0 when unknown); ``incremental`` →
+        ``current - lag`` (at least 0); an index → that increment.
+    """
+    current = resolve_index(run, current)
+    if isinstance(reference, str) and reference.strip().lower() in REFERENCE_KINDS:
+        kind = reference.strip().lower()
+        if kind == "total":
+            eq = run.equilibration_increment
+            return 0 if eq is None else eq
+        if lag < 1:
+            raise CdemInputError(f"lag {lag}: expected at least 1 increment")
+        return max(current - lag, 0)
+    return resolve_index(run, reference, what="reference")
+
+
+def paired_positions(run: Run, current: int, reference: int):
+    """Current and reference increments with the reference's positions on the current rows.
+
+    Returns (cur, ref, x0, y0, valid): ``x0, y0`` are NaN for rows beyond the reference's row
+    count or absent at either increment; ``valid`` marks rows present in both.
+    """
+    run.check_pair(reference, current)
+    cur, ref = run[current], run[reference]
+    n = len(cur)
+    m = min(len(ref), n)
+    x0 = np.full(n, np.nan)
+    y0 = np.full(n, np.nan)
+    x0[:m], y0[:m] = ref.x[:m], ref.y[:m]
+    valid = np.zeros(n, bool)
+    valid[:m] = ref.present[:m] & cur.present[:m]
+    x0[~valid] = np.nan
+    y0[~valid] = np.nan
+    return cur, ref, x0, y0, valid
+
+
+def displacement_arrays(run: Run, current, reference="total", lag: int = DEFAULT_LAG):
+    """(cur, ref, ux, uy, valid) with ux, uy in metres (NaN where not valid)."""
+    i = resolve_index(run, current)
+    k = resolve_reference(run, i, reference, lag)
+    cur, ref, x0, y0, valid = paired_positions(run, i, k)
+    return cur, ref, cur.x - x0, cur.y - y0, valid
+
+
+def element_columns(inc: Increment) -> dict:
+    return {"element": np.arange(len(inc)), "x_m": inc.x, "y_m": inc.y, "radius_m": inc.radius,
+            "layer": inc.layer}
+
+
+def displacement(run: Run, current=-1, reference="total", lag: int = DEFAULT_LAG) -> pd.DataFrame:
+    """Displacement of every element of increment ``current`` since the reference.
+
+    Returns
+    -------
+    DataFrame
+        ``element, x_m, y_m, radius_m, layer`` (current state), ``x0_m, y0_m`` (reference
+        positions), ``ux_m, uy_m, u_m`` (displacement and its magnitude, metres). NaN where the
+        element did not exist or was absent at the reference.
+    """
+    cur, ref, ux, uy, valid = displacement_arrays(run, current, reference, lag)
+    df = pd.DataFrame(element_columns(cur))
+    df["x0_m"] = cur.x - ux
+    df["y0_m"] = cur.y - uy
+    df["ux_m"] = ux
+    df["uy_m"] = uy
+    df["u_m"] = np.hypot(ux, uy)
+    df.attrs.update(current=cur.index, reference=ref.index)
+    return df

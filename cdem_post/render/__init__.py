@@ -1,0 +1,1 @@
+"""Rendering with matplotlib: functions take an Axes and return the artists they drew."""

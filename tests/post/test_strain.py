@@ -1,0 +1,192 @@
+"""Strain: analytic homogeneous deformations, the kernel against a naive reference, edge cases."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+from scipy.linalg import polar
+
+import cdem_post
+from cdem_post.analysis import strain
+from cdem_post.analysis.strain import fit_gradients
+from tests.naive import naive_gradients
+
+
+def assembly(n_side=14, spacing=200.0, seed=0, jitter=0.3):
+    rng = np.random.default_rng(seed)
+    gx, gy = np.meshgrid(np.arange(n_side) * spacing, np.arange(n_side) * spacing)
+    x = gx.ravel() + rng.uniform(-jitter, jitter, gx.size) * spacing + 5_000.0
+    y = gy.ravel() + rng.uniform(-jitter, jitter, gx.size) * spacing + 1_000.0
+    radius = np.full(x.size, spacing * 1.0)  # cutoff 2 spacings: about 12 neighbours
+    return x, y, radius
+
+
+def deformed_run(F, t=(123.0, -45.0)):
+    X, Y, r = assembly()
+    F = np.asarray(F, float)
+    x = F[0, 0] * X + F[0, 1] * Y + t[0]
+    y = F[1, 0] * X + F[1, 1] * Y + t[1]
+    layer = np.ones(X.size, int)
+    return cdem_post.from_arrays([dict(x=X, y=Y, radius=r, layer=layer), dict(x=x, y=y, radius=r, layer=layer)],
+                                 {"equilibration_increment": 0})
+
+
+def analytic(F, frame):
+    F = np.asarray(F, float)
+    C = F.T @ F
+    if frame == "lagrangian":
+        E = 0.5 * (C - np.eye(2))
+    else:
+        Finv = np.linalg.inv(F)
+        E = 0.5 * (np.eye(2) - Finv.T @ Finv)
+    stretches = np.sqrt(np.linalg.eigvalsh(C))[::-1]  # s1 >= s2
+    lam = np.array([*stretches ** 2, 1.0])
+    gamma = (lam.max() - lam.min()) / (2 * np.sqrt(lam.max() * lam.min()))
+    gamma_in = (lam[0] - lam[1]) / (2 * np.sqrt(lam[0] * lam[1]))
+    R, _ = polar(F)
+    return {"exx": E[0, 0], "eyy": E[1, 1], "exy": E[0, 1], "s1": stretches[0] - 1, "s2": stretches[1] - 1,
+            "dilatation": np.linalg.det(F) - 1, "gamma_max": gamma, "gamma_max_inplane": gamma_in,
+            "rotation_deg": np.degrees(np.arctan2(R[1, 0], R[0, 0])), "jacobian": np.linalg.det(F)}
+
+
+c, s = np.cos(np.radians(25)), np.sin(np.radians(25))
+DEFORMATIONS = {
+    "pure_shear": [[1.25, 0.0], [0.0, 0.8]],
+    "simple_shear": [[1.0, 0.6], [0.0, 1.0]],
+    "rotation": [[c, -s], [s, c]],
+    "dilation": [[1.1, 0.0], [0.0, 1.1]],
+    "general": [[1.1, 0.3], [-0.2, 0.9]],
+}
+
+
+@pytest.mark.parametrize("frame", ["eulerian", "lagrangian"])
+@pytest.mark.parametrize("name", list(DEFORMATIONS))
+def test_homogeneous_deformations(name, frame):
+    F = DEFORMATIONS[name]
+    df = strain(deformed_run(F), 1, 0, frame=frame)
+    assert df["valid"].all() and df["well_conditioned"].all()
+    assert (df["neighbours"] >= 3).all()
+    exp = analytic(F, frame)
+    for key, value in exp.items():
+        np.testing.assert_allclose(df[key].to_numpy(), value, rtol=0, atol=1e-10, err_msg=key)
+
+
+def test_principal_axes_of_pure_shear():
+    # shortening along y, extension along x: the s1 (extension) axis is horizontal
+    df = strain(deformed_run([[1.25, 0.0], [0.0, 0.8]]), 1, 0)
+    np.testing.assert_allclose(df["s1_angle_deg"], 0.0, atol=1e-8)
+    np.testing.assert_allclose(np.abs(df["s2_angle_deg"]), 90.0, atol=1e-8)
+    # rotate the whole deformation by 30 degrees: the axis turns with it
+    a = np.radians(30)
+    Q = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    F = Q @ np.diag([1.25, 0.8]) @ Q.T
+    df = strain(deformed_run(F), 1, 0)
+    np.testing.assert_allclose(df["s1_angle_deg"], 30.0, atol=1e-8)
+
+
+def test_rigid_translation_is_zero_strain():
+    df = strain(deformed_run(np.eye(2), t=(5000.0, 3000.0)), 1, 0)
+    for key in ("exx", "eyy", "exy", "gamma_max", "dilatation", "rotation_deg"):
+        np.testing.assert_allclose(df[key], 0.0, atol=1e-12)
+
+
+def random_field(n=400, seed=1):
+    rng = np.random.default_rng(seed)
+    px = rng.uniform(0, 3000, n)
+    py = rng.uniform(0, 2000, n)
+    ux = 50 * np.sin(px / 500) + rng.normal(0, 5, n)
+    uy = 30 * np.cos(py / 300) + rng.normal(0, 5, n)
+    use = rng.random(n) > 0.1
+    return px, py, ux, uy, use
+
+
+def test_kernel_equals_naive_lstsq():
+    px, py, ux, uy, use = random_field()
+    grad, count, cond = fit_gradients(px, py, ux, uy, use, use, 250.0)
+    ref, ref_count = naive_gradients(px, py, ux, uy, use, 250.0)
+    np.testing.assert_array_equal(count[use], ref_count[use])
+    both = np.isfinite(ref[:, 0])
+    assert both.sum() > 200
+    np.testing.assert_array_equal(np.isfinite(grad[:, 0]), both)
+    np.testing.assert_allclose(grad[both], ref[both], rtol=1e-9, atol=1e-12)
+
+
+def test_result_is_independent_of_thread_count():
+    px, py, ux, uy, use = random_field(2000, seed=3)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = fit_gradients(px, py, ux, uy, use, use, 250.0)
+        numba.set_num_threads(before)
+        many = fit_gradients(px, py, ux, uy, use, use, 250.0)
+    finally:
+        numba.set_num_threads(before)
+    for a, b in zip(one, many):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_cutoff_is_strict():
+    # neighbours at exactly the cutoff do not count
+    px = np.array([0.0, 100.0, 0.0, -100.0, 0.0])
+    py = np.array([0.0, 0.0, 100.0, 0.0, -100.0])
+    u = np.zeros(5)
+    use = np.ones(5, bool)
+    _, count, _ = fit_gradients(px, py, u, u, use, use, 100.0)
+    assert count[0] == 1
+    _, count, _ = fit_gradients(px, py, u, u, use, use, 100.0 + 1e-9)
+    assert count[0] == 5
+
+
+def test_too_few_and_collinear_neighbours_are_nan_and_flagged():
+    # three isolated pairs (2 neighbours each), and a collinear row of five
+    x = np.array([0, 50, 1000, 1050, 2000, 2050, 5000, 5050, 5100, 5150, 5200], float)
+    y = np.array([0, 0, 0, 0, 0, 0, 500, 500, 500, 500, 500], float)
+    r = np.full(x.size, 40.0)
+    lay = np.ones(x.size, int)
+    run = cdem_post.from_arrays([dict(x=x, y=y, radius=r, layer=lay), dict(x=x * 1.01, y=y, radius=r, layer=lay)])
+    df = strain(run, 1, 0)
+    assert not df["valid"].any()
+    assert not df["well_conditioned"].any()
+    assert df["gamma_max"].isna().all() and df["exx"].isna().all()
+    assert (df["neighbours"].iloc[:6] == 2).all()
+    assert (df["neighbours"].iloc[7:10] == 3).all()  # three in a line: collinear, not too few
+    assert np.isinf(df["condition_number"].iloc[7:10]).all()
+
+
+def test_element_absent_at_reference_is_nan():
+    X, Y, r = assembly()
+    lay = np.ones(X.size, int)
+    # growth: 5 elements appended in the current increment; one element eroded (radius 0)
+    x2 = np.concatenate([X * 1.05, [6000, 6100, 6200, 6300, 6400]])
+    y2 = np.concatenate([Y, [4000.0] * 5])
+    r2 = np.concatenate([r, [150.0] * 5])
+    r2[10] = 0.0
+    lay2 = np.concatenate([lay, [25] * 5])
+    run = cdem_post.from_arrays([dict(x=X, y=Y, radius=r, layer=lay), dict(x=x2, y=y2, radius=r2, layer=lay2)])
+    df = strain(run, 1, 0)
+    assert len(df) == X.size + 5
+    assert df["exx"].iloc[-5:].isna().all() and not df["valid"].iloc[-5:].any()
+    assert np.isnan(df["exx"].iloc[10])
+    np.testing.assert_allclose(df["exx"][df["valid"]], 0.5 * (1 - 1 / 1.05 ** 2), atol=1e-10)
+
+
+def test_walls_are_excluded_by_default():
+    X, Y, r = assembly()
+    lay = np.ones(X.size, int)
+    lay[:14] = 0  # bottom row is wall
+    run = cdem_post.from_arrays([dict(x=X, y=Y, radius=r, layer=lay), dict(x=X, y=Y * 0.9, radius=r, layer=lay)])
+    df = strain(run, 1, 0)
+    assert df["exx"].iloc[:14].isna().all()
+    assert strain(run, 1, 0, include_walls=True)["valid"].iloc[:14].all()
+
+
+def test_points_table_needs_a_cutoff(tmp_path):
+    p = tmp_path / "t.txt"
+    X, Y, _ = assembly()
+    p.write_text("".join(f"{a} {b} {0.01 * a} 0\n" for a, b in zip(X, Y)))
+    run = cdem_post.open(p, use_store=False, frame="lagrangian")  # the table's x y are reference positions
+    with pytest.raises(cdem_post.CdemInputError, match="cutoff"):
+        strain(run, 1, 0)
+    df = strain(run, 1, 0, cutoff_m=300.0, frame="lagrangian")
+    np.testing.assert_allclose(df["dudx"], 0.01, atol=1e-8)
