@@ -43,7 +43,8 @@ import numpy as np
 import pandas as pd
 from numba import njit, prange
 
-from cdem_post.analysis.displacement import displacement_arrays, element_columns
+from cdem_post.analysis.displacement import (element_columns, paired_positions, resolve_index,
+                                             resolve_reference)
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
 
@@ -78,181 +79,228 @@ def _cell_list(px, py, use, x0, y0, cell, nx, ny):
     return start, order
 
 
-@njit(cache=True, parallel=True)
-def _fit_gradients(px, py, ux, uy, use, target, cutoff, start, order, x0, y0, cell, nx, ny, min_count):
-    """Least-squares displacement gradient of each target element over its neighbours.
+#: fast-math flags that keep NaN and inf semantics (no 'nnan', no 'ninf')
+_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
-    Returns grad (n, 4) = (dux/dx, dux/dy, duy/dx, duy/dy), count (n,), condition (n,).
-    Sums are taken relative to the element itself so that large coordinates and uniform
-    translations do not cost precision.
+#: columns of the kernel's output, in order
+QUANTITIES = ("dudx", "dudy", "dvdx", "dvdy", "exx", "exy", "eyy", "e1", "e2", "s1", "s2", "s1_angle_deg",
+              "s2_angle_deg", "dilatation", "gamma_max", "gamma_max_inplane", "rotation_deg", "jacobian",
+              "neighbours", "condition_number")
+_NQ = len(QUANTITIES)
+
+
+@njit(cache=True, inline="always")
+def _axis_deg(a):
+    """An axis angle (degrees) in [-90, 270) into (-90, 90]."""
+    if a > 90.0:
+        a -= 180.0
+    return 90.0 if a <= -90.0 else a
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _finite_strain(a, b, c, d, eulerian, out, i):
+    """Write the strain quantities of gradient [[a, b], [c, d]] into out[:18, i]."""
+    sign = -1.0 if eulerian else 1.0
+    exx = a + sign * 0.5 * (a * a + c * c)
+    eyy = d + sign * 0.5 * (b * b + d * d)
+    exy = 0.5 * (b + c) + sign * 0.5 * (a * b + c * d)
+    mean = 0.5 * (exx + eyy)
+    rad = np.sqrt(0.25 * (exx - eyy) ** 2 + exy * exy)
+    l1 = mean + rad
+    l2 = mean - rad
+    theta = np.degrees(0.5 * np.arctan2(2.0 * exy, exx - eyy))
+    if eulerian:
+        s1 = 1.0 / np.sqrt(1.0 - 2.0 * l1) - 1.0
+        s2 = 1.0 / np.sqrt(1.0 - 2.0 * l2) - 1.0
+        g11, g12, g21, g22 = 1.0 - a, -b, -c, 1.0 - d  # F^-1 = I - e
+        det = g11 * g22 - g12 * g21
+        f11, f12, f21, f22 = g22 / det, -g12 / det, -g21 / det, g11 / det
+    else:
+        s1 = np.sqrt(1.0 + 2.0 * l1) - 1.0
+        s2 = np.sqrt(1.0 + 2.0 * l2) - 1.0
+        f11, f12, f21, f22 = 1.0 + a, b, c, 1.0 + d
+    # quadratic elongations Λ = (1+s)²; sqrt(Λa Λb) = (1+sa)(1+sb), so no square roots needed
+    t1 = 1.0 + s1
+    t2 = 1.0 + s2
+    tmax = max(t1, 1.0)
+    tmin = min(t2, 1.0)
+    angle1 = _axis_deg(theta)
+    out[0, i] = a
+    out[1, i] = b
+    out[2, i] = c
+    out[3, i] = d
+    out[4, i] = exx
+    out[5, i] = exy
+    out[6, i] = eyy
+    out[7, i] = l1
+    out[8, i] = l2
+    out[9, i] = s1
+    out[10, i] = s2
+    out[11, i] = angle1
+    out[12, i] = _axis_deg(angle1 + 90.0)
+    out[13, i] = (1.0 + s1) * (1.0 + s2) - 1.0
+    out[14, i] = (tmax * tmax - tmin * tmin) / (2.0 * tmax * tmin)
+    out[15, i] = (t1 * t1 - t2 * t2) / (2.0 * t1 * t2)
+    out[16, i] = np.degrees(np.arctan2(f21 - f12, f11 + f22))
+    out[17, i] = f11 * f22 - f12 * f21
+
+
+@njit(cache=True, parallel=True, fastmath=_FAST)
+def _strain_kernel(px, py, ux, uy, start, order, cutoff, nx, ny, min_count, eulerian):
+    """Fit every element of the cell list and derive its strain; returns (len(QUANTITIES), n).
+
+    Elements are visited cell by cell (in parallel over cells) with cell-sorted copies of the
+    arrays, so neighbours are read from contiguous memory. Sums are taken relative to the
+    element itself so that large coordinates and uniform translations cost no precision. Each
+    element writes only its own output row.
     """
     n = px.shape[0]
-    grad = np.full((n, 4), np.nan)
-    count = np.zeros(n, np.int32)
-    cond = np.full(n, np.nan)
-    r2 = cutoff * cutoff
+    out = np.empty((20, n))  # every entry is written exactly once below
+    m = order.shape[0]
+    listed = np.zeros(n, np.bool_)
+    for k in range(m):
+        listed[order[k]] = True
     for i in prange(n):
-        if not target[i]:
-            continue
-        xi = px[i]
-        yi = py[i]
-        cx = min(max(int((xi - x0) / cell), 0), nx - 1)
-        cy = min(max(int((yi - y0) / cell), 0), ny - 1)
-        s = 0.0
-        sx = 0.0
-        sy = 0.0
-        sxx = 0.0
-        sxy = 0.0
-        syy = 0.0
-        su = 0.0
-        sv = 0.0
-        sux = 0.0
-        suy = 0.0
-        svx = 0.0
-        svy = 0.0
-        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                c = gy * nx + gx
-                for k in range(start[c], start[c + 1]):
-                    j = order[k]
-                    dx = px[j] - xi
-                    dy = py[j] - yi
-                    if dx * dx + dy * dy < r2:
-                        du = ux[j] - ux[i]
-                        dv = uy[j] - uy[i]
-                        s += 1.0
-                        sx += dx
-                        sy += dy
-                        sxx += dx * dx
-                        sxy += dx * dy
-                        syy += dy * dy
-                        su += du
-                        sv += dv
-                        sux += du * dx
-                        suy += du * dy
-                        svx += dv * dx
-                        svy += dv * dy
-        count[i] = int(s)
-        if s < min_count:
-            continue
-        mx = sx / s
-        my = sy / s
-        mu = su / s
-        mv = sv / s
-        cxx = sxx / s - mx * mx
-        cxy = sxy / s - mx * my
-        cyy = syy / s - my * my
-        half_tr = 0.5 * (cxx + cyy)
-        rad = np.sqrt(0.25 * (cxx - cyy) ** 2 + cxy * cxy)
-        lmax = half_tr + rad
-        lmin = half_tr - rad
-        if lmin <= lmax / 1e12 or lmax <= 0.0:
-            cond[i] = np.inf
-            continue
-        cond[i] = lmax / lmin
-        det = cxx * cyy - cxy * cxy
-        ixx = cyy / det
-        ixy = -cxy / det
-        iyy = cxx / det
-        cux = sux / s - mu * mx
-        cuy = suy / s - mu * my
-        cvx = svx / s - mv * mx
-        cvy = svy / s - mv * my
-        grad[i, 0] = cux * ixx + cuy * ixy
-        grad[i, 1] = cux * ixy + cuy * iyy
-        grad[i, 2] = cvx * ixx + cvy * ixy
-        grad[i, 3] = cvx * ixy + cvy * iyy
-    return grad, count, cond
+        if not listed[i]:
+            for q in range(20):
+                out[q, i] = np.nan
+            out[18, i] = 0.0
+    sx = np.empty(m)
+    sy = np.empty(m)
+    su = np.empty(m)
+    sv = np.empty(m)
+    for k in prange(m):
+        j = order[k]
+        sx[k] = px[j]
+        sy[k] = py[j]
+        su[k] = ux[j]
+        sv[k] = uy[j]
+    r2 = cutoff * cutoff
+    for cell in prange(nx * ny):
+        cx = cell % nx
+        cy = cell // nx
+        for k in range(start[cell], start[cell + 1]):
+            xi = sx[k]
+            yi = sy[k]
+            ui = su[k]
+            vi = sv[k]
+            s = 0.0
+            mx = 0.0
+            my = 0.0
+            mxx = 0.0
+            mxy = 0.0
+            myy = 0.0
+            mu = 0.0
+            mv = 0.0
+            mux = 0.0
+            muy = 0.0
+            mvx = 0.0
+            mvy = 0.0
+            for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    c = gy * nx + gx
+                    for kk in range(start[c], start[c + 1]):
+                        dx = sx[kk] - xi
+                        dy = sy[kk] - yi
+                        if dx * dx + dy * dy < r2:
+                            du = su[kk] - ui
+                            dv = sv[kk] - vi
+                            s += 1.0
+                            mx += dx
+                            my += dy
+                            mxx += dx * dx
+                            mxy += dx * dy
+                            myy += dy * dy
+                            mu += du
+                            mv += dv
+                            mux += du * dx
+                            muy += du * dy
+                            mvx += dv * dx
+                            mvy += dv * dy
+            i = order[k]
+            out[18, i] = s
+            if s < min_count:
+                for q in range(18):
+                    out[q, i] = np.nan
+                out[19, i] = np.nan
+                continue
+            mx /= s
+            my /= s
+            mu /= s
+            mv /= s
+            cxx = mxx / s - mx * mx
+            cxy = mxy / s - mx * my
+            cyy = myy / s - my * my
+            half_tr = 0.5 * (cxx + cyy)
+            rad = np.sqrt(0.25 * (cxx - cyy) ** 2 + cxy * cxy)
+            lmax = half_tr + rad
+            lmin = half_tr - rad
+            if lmin <= lmax / 1e12 or lmax <= 0.0:
+                for q in range(18):
+                    out[q, i] = np.nan
+                out[19, i] = np.inf
+                continue
+            out[19, i] = lmax / lmin
+            det = cxx * cyy - cxy * cxy
+            ixx = cyy / det
+            ixy = -cxy / det
+            iyy = cxx / det
+            cux = mux / s - mu * mx
+            cuy = muy / s - mu * my
+            cvx = mvx / s - mv * mx
+            cvy = mvy / s - mv * my
+            _finite_strain(cux * ixx + cuy * ixy, cux * ixy + cuy * iyy, cvx * ixx + cvy * ixy,
+                           cvx * ixy + cvy * iyy, eulerian, out, i)
+    return out
 
 
-def fit_gradients(px, py, ux, uy, use, target, cutoff: float, min_count: int = MIN_NEIGHBOURS):
-    """Displacement gradients of the ``target`` elements over the ``use`` elements.
+def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
+               min_count: int = MIN_NEIGHBOURS) -> dict[str, np.ndarray]:
+    """Least-squares strain of the ``use`` elements over each other (module docstring).
 
     Parameters
     ----------
     px, py : (n,) float
-        Positions of the fit's frame (m).
+        Positions of the fit's frame (m): current for Eulerian, reference for Lagrangian.
     ux, uy : (n,) float
         Displacements (m).
-    use, target : (n,) bool
-        Elements that count as neighbours; elements to fit.
+    use : (n,) bool
+        Elements that are fitted and count as neighbours.
     cutoff : float
         Neighbour distance (m), strict.
+    frame : "eulerian" or "lagrangian"
+        Which finite-strain formulas apply.
 
     Returns
     -------
-    grad : (n, 4) float — (∂ux/∂x, ∂ux/∂y, ∂uy/∂x, ∂uy/∂y), NaN where not fitted.
-    count : (n,) int — neighbours (the element included).
-    condition : (n,) float — condition number of the neighbour positions (inf when collinear).
+    dict of (n,) arrays named by :data:`QUANTITIES` (NaN where not fitted; ``neighbours`` counts
+    the element itself, ``condition_number`` is inf for collinear neighbours).
     """
-    px, py, ux, uy = (np.ascontiguousarray(a, dtype=np.float64) for a in (px, py, ux, uy))
-    use = np.ascontiguousarray(use, dtype=np.bool_)
-    target = np.ascontiguousarray(target, dtype=np.bool_) & use
-    if not np.isfinite(cutoff) or cutoff <= 0:
-        raise CdemInputError(f"strain cutoff {cutoff!r} m: expected a positive distance")
-    if not use.any():
-        n = px.size
-        return np.full((n, 4), np.nan), np.zeros(n, np.int32), np.full(n, np.nan)
-    x0, y0 = float(px[use].min()), float(py[use].min())
-    span_x = float(px[use].max()) - x0
-    span_y = float(py[use].max()) - y0
-    nx = max(int(span_x / cutoff) + 1, 1)
-    ny = max(int(span_y / cutoff) + 1, 1)
-    if nx * ny > 4 * px.size + 1_000_000:
-        raise CdemInputError(f"strain cutoff {cutoff} m is tiny for a {span_x:.0f} x {span_y:.0f} m "
-                             "assembly; give the cutoff in metres (2 x the maximum radius)")
-    start, order = _cell_list(px, py, use, x0, y0, cutoff, nx, ny)
-    return _fit_gradients(px, py, ux, uy, use, target, float(cutoff), start, order, x0, y0, float(cutoff),
-                          nx, ny, int(min_count))
-
-
-def _sym_eig(p, q, r):
-    """Eigenvalues (l1 >= l2) and the angle (rad) of the l1 axis of [[p, q], [q, r]]."""
-    mean = 0.5 * (p + r)
-    rad = np.sqrt(0.25 * (p - r) ** 2 + q * q)
-    return mean + rad, mean - rad, 0.5 * np.arctan2(2 * q, p - r)
-
-
-def _wrap_deg(a):
-    """Angles (degrees) of axes into (-90, 90]."""
-    a = np.mod(a + 90.0, 180.0) - 90.0
-    return np.where(a == -90.0, 90.0, a)
-
-
-def strain_from_gradient(grad: np.ndarray, frame: str = "eulerian") -> dict[str, np.ndarray]:
-    """Finite-strain quantities from displacement gradients (module docstring), vectorised."""
     if frame not in FRAMES:
         raise CdemInputError(f"frame {frame!r}: expected 'eulerian' or 'lagrangian'")
-    a, b, c, d = grad.T
-    sign = -1.0 if frame == "eulerian" else 1.0
-    exx = a + sign * 0.5 * (a * a + c * c)
-    eyy = d + sign * 0.5 * (b * b + d * d)
-    exy = 0.5 * (b + c) + sign * 0.5 * (a * b + c * d)
-    l1, l2, theta = _sym_eig(exx, exy, eyy)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        if frame == "eulerian":
-            s1 = np.sqrt(1.0 / (1.0 - 2.0 * l1)) - 1.0
-            s2 = np.sqrt(1.0 / (1.0 - 2.0 * l2)) - 1.0
-            f11, f12, f21, f22 = 1 - a, -b, -c, 1 - d  # F^-1 = I - e
-            det = f11 * f22 - f12 * f21
-            f11, f12, f21, f22 = f22 / det, -f12 / det, -f21 / det, f11 / det
-        else:
-            s1 = np.sqrt(1.0 + 2.0 * l1) - 1.0
-            s2 = np.sqrt(1.0 + 2.0 * l2) - 1.0
-            f11, f12, f21, f22 = 1 + a, b, c, 1 + d
-        q1, q2 = (1 + s1) ** 2, (1 + s2) ** 2
-        qmax = np.maximum(q1, 1.0)
-        qmin = np.minimum(q2, 1.0)
-        gamma_max = (qmax - qmin) / (2 * np.sqrt(qmax * qmin))
-        gamma_in = (q1 - q2) / (2 * np.sqrt(q1 * q2))
-    rotation = np.degrees(np.arctan2(f21 - f12, f11 + f22))
-    jacobian = f11 * f22 - f12 * f21
-    angle1 = _wrap_deg(np.degrees(theta))
-    return {"dudx": a, "dudy": b, "dvdx": c, "dvdy": d, "exx": exx, "exy": exy, "eyy": eyy,
-            "e1": l1, "e2": l2, "s1": s1, "s2": s2, "s1_angle_deg": angle1,
-            "s2_angle_deg": _wrap_deg(angle1 + 90.0), "dilatation": (1 + s1) * (1 + s2) - 1.0,
-            "gamma_max": gamma_max, "gamma_max_inplane": gamma_in, "rotation_deg": rotation,
-            "jacobian": jacobian}
+    px, py, ux, uy = (np.ascontiguousarray(a, dtype=np.float64) for a in (px, py, ux, uy))
+    use = np.ascontiguousarray(use, dtype=np.bool_)
+    if not np.isfinite(cutoff) or cutoff <= 0:
+        raise CdemInputError(f"strain cutoff {cutoff!r} m: expected a positive distance")
+    n = px.size
+    if not use.any():
+        out = np.full((_NQ, n), np.nan)
+        out[18] = 0
+    else:
+        x0, y0 = float(px[use].min()), float(py[use].min())
+        span_x = float(px[use].max()) - x0
+        span_y = float(py[use].max()) - y0
+        nx = max(int(span_x / cutoff) + 1, 1)
+        ny = max(int(span_y / cutoff) + 1, 1)
+        if nx * ny > 4 * n + 1_000_000:
+            raise CdemInputError(f"strain cutoff {cutoff} m is tiny for a {span_x:.0f} x {span_y:.0f} m "
+                                 "assembly; give the cutoff in metres (2 x the maximum radius)")
+        start, order = _cell_list(px, py, use, x0, y0, float(cutoff), nx, ny)
+        out = _strain_kernel(px, py, ux, uy, start, order, float(cutoff), nx, ny, int(min_count),
+                             frame == "eulerian")
+    cols = {name: out[j] for j, name in enumerate(QUANTITIES)}
+    cols["neighbours"] = cols["neighbours"].astype(np.int32)
+    return cols
 
 
 def max_radius_of(run: Run, *increments) -> float:
@@ -287,21 +335,17 @@ def strain_arrays(run: Run, current=-1, reference="total", frame: str = "euleria
     """
     if frame not in FRAMES:
         raise CdemInputError(f"frame {frame!r}: expected 'eulerian' or 'lagrangian'")
-    cur, ref, ux, uy, valid = displacement_arrays(run, current, reference, lag)
+    i = resolve_index(run, current)
+    cur, ref, x0, y0, valid = paired_positions(run, i, resolve_reference(run, i, reference, lag))
     if cutoff_m is None:
         cutoff_m = 2.0 * max_radius_of(run, cur, ref)
     use = valid if include_walls else valid & ~cur.is_wall
-    if frame == "eulerian":
-        px, py = cur.x, cur.y
-    else:
-        px, py = cur.x - ux, cur.y - uy
-    grad, count, cond = fit_gradients(px, py, ux, uy, use, use, cutoff_m)
-    out = strain_from_gradient(grad, frame)
-    ok = np.isfinite(grad[:, 0])
-    out["neighbours"] = count
-    out["condition_number"] = cond
+    ux, uy = cur.x - x0, cur.y - y0
+    px, py = (cur.x, cur.y) if frame == "eulerian" else (x0, y0)
+    out = fit_strain(px, py, ux, uy, use, cutoff_m, frame)
+    ok = np.isfinite(out["dudx"])
     out["valid"] = ok
-    out["well_conditioned"] = ok & (cond <= max_condition) & (out["jacobian"] > 0)
+    out["well_conditioned"] = ok & (out["condition_number"] <= max_condition) & (out["jacobian"] > 0)
     return cur, ref, out
 
 

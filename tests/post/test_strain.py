@@ -9,8 +9,8 @@ from scipy.linalg import polar
 
 import cdem_post
 from cdem_post.analysis import strain
-from cdem_post.analysis.strain import fit_gradients
-from tests.naive import naive_gradients
+from cdem_post.analysis.strain import fit_strain
+from tests.naive import naive_gradients, naive_strain
 
 
 def assembly(n_side=14, spacing=200.0, seed=0, jitter=0.3):
@@ -101,15 +101,28 @@ def random_field(n=400, seed=1):
     return px, py, ux, uy, use
 
 
-def test_kernel_equals_naive_lstsq():
+def _grad(res):
+    return np.column_stack([res["dudx"], res["dudy"], res["dvdx"], res["dvdy"]])
+
+
+@pytest.mark.parametrize("frame", ["eulerian", "lagrangian"])
+def test_kernel_equals_naive_lstsq(frame):
     px, py, ux, uy, use = random_field()
-    grad, count, cond = fit_gradients(px, py, ux, uy, use, use, 250.0)
+    res = fit_strain(px, py, ux, uy, use, 250.0, frame)
     ref, ref_count = naive_gradients(px, py, ux, uy, use, 250.0)
-    np.testing.assert_array_equal(count[use], ref_count[use])
+    np.testing.assert_array_equal(res["neighbours"][use], ref_count[use])
     both = np.isfinite(ref[:, 0])
     assert both.sum() > 200
+    grad = _grad(res)
     np.testing.assert_array_equal(np.isfinite(grad[:, 0]), both)
     np.testing.assert_allclose(grad[both], ref[both], rtol=1e-9, atol=1e-12)
+    expect = naive_strain(ref, frame)
+    for key, value in expect.items():
+        if key == "s1_angle_deg":  # an axis: compare modulo 180 degrees
+            d = (res[key][both] - value[both] + 90) % 180 - 90
+            np.testing.assert_allclose(d, 0.0, atol=1e-6, err_msg=key)
+        else:
+            np.testing.assert_allclose(res[key][both], value[both], rtol=1e-7, atol=1e-9, err_msg=key)
 
 
 def test_result_is_independent_of_thread_count():
@@ -117,13 +130,13 @@ def test_result_is_independent_of_thread_count():
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
-        one = fit_gradients(px, py, ux, uy, use, use, 250.0)
+        one = fit_strain(px, py, ux, uy, use, 250.0)
         numba.set_num_threads(before)
-        many = fit_gradients(px, py, ux, uy, use, use, 250.0)
+        many = fit_strain(px, py, ux, uy, use, 250.0)
     finally:
         numba.set_num_threads(before)
-    for a, b in zip(one, many):
-        np.testing.assert_array_equal(a, b)
+    for key in one:
+        np.testing.assert_array_equal(one[key], many[key], err_msg=key)
 
 
 def test_cutoff_is_strict():
@@ -132,10 +145,8 @@ def test_cutoff_is_strict():
     py = np.array([0.0, 0.0, 100.0, 0.0, -100.0])
     u = np.zeros(5)
     use = np.ones(5, bool)
-    _, count, _ = fit_gradients(px, py, u, u, use, use, 100.0)
-    assert count[0] == 1
-    _, count, _ = fit_gradients(px, py, u, u, use, use, 100.0 + 1e-9)
-    assert count[0] == 5
+    assert fit_strain(px, py, u, u, use, 100.0)["neighbours"][0] == 1
+    assert fit_strain(px, py, u, u, use, 100.0 + 1e-9)["neighbours"][0] == 5
 
 
 def test_too_few_and_collinear_neighbours_are_nan_and_flagged():
