@@ -1,70 +1,152 @@
-"""``cdem-engine``: write run folders."""
+"""``cdem-engine``: set up and run DEM models that write cdem2D-style run folders."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from cdem_engine import __version__
-from cdem_engine.synthetic import SyntheticNormalFault, write_synthetic_normal_fault
+from cdem_post.errors import CdemInputError
 
 EPILOG = """examples:
-  cdem-engine synthetic runs/synthetic-nf
-  cdem-engine synthetic runs/nf45 --fault-dip 45 --increments 40 --display-interval 25
+  cdem-engine init --scenario normal-fault > nf.txt      # a fully commented runtime file
+  cdem-engine run nf.txt --out runs/nf                    # run it; then: cdem-post import runs/nf
+  cdem-engine run nf.txt --out runs/nf30 --set fault_dip=30 --set friction=0.4
+  cdem-engine run nf.txt --out runs/nf --summary-only     # initialise and print the summary only
+  cdem-engine run nf.txt --out runs/nf --resume           # continue a killed run from its checkpoint
+  cdem-engine synthetic runs/synthetic-nf                 # a kinematic (non-DEM) run of known deformation
 """
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="cdem-engine", description="Write cdem2D-style run folders.",
+    from cdem_engine.setup import SCENARIOS
+    from cdem_engine.synthetic import SyntheticNormalFault
+
+    ap = argparse.ArgumentParser(prog="cdem-engine", description="Run 2-D DEM models of tectonic structures "
+                                 "(the method of cdem/cdem2D) and write run folders (docs/FORMAT.md).",
                                  epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = ap.add_subparsers(dest="command", required=True)
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def parser(name, help, description):
+        return sub.add_parser(name, help=help, description=description, epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    p = parser("init", "print a fully commented runtime file for a scenario",
+               "Print a runtime file (key = value, every key commented with its meaning and range) for one of "
+               f"the paper's set-ups: {', '.join(SCENARIOS)}.")
+    p.add_argument("--scenario", default="default", choices=list(SCENARIOS))
+    p.set_defaults(func=cmd_init)
+
+    p = parser("run", "run a model and write its folder", "Run the model of a runtime file and write its "
+               "folder: runtime.txt, model_parameters.txt, assembly.txt, modelresults<N>.txt every display "
+               "interval (each written atomically, with a checkpoint), run_complete.txt at the end.")
+    p.add_argument("runtime", nargs="?", help="runtime file (default: the default scenario)")
+    p.add_argument("--out", required=True, help="run folder to write")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a runtime key")
+    p.add_argument("--summary-only", action="store_true", help="initialise, write the summary and stop")
+    p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
+    p.add_argument("--threads", type=int, help="numba threads (default: all cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+
     d = SyntheticNormalFault()
-    s = sub.add_parser("synthetic", help="write a kinematic (non-DEM) normal-fault run of known deformation",
-                       description="Write a run folder whose elements are moved by a prescribed normal-fault "
-                                   "displacement field (no DEM physics): a known deformation for testing and "
-                                   "demonstrating post-processing. Lengths in metres, angles in degrees.",
-                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    s.add_argument("out", help="folder to write (created)")
-    s.add_argument("--width", type=float, default=d.width_m, help="assembly width (m)")
-    s.add_argument("--height", type=float, default=d.height_m, help="assembly height (m)")
-    s.add_argument("--fault-x", type=float, default=d.fault_x_m, help="x where the fault meets the base (m)")
-    s.add_argument("--fault-dip", type=float, default=d.fault_dip_deg, help="fault dip (degrees, 1-89)")
-    s.add_argument("--zone", type=float, default=d.zone_m, help="half-width of the shear zone (m)")
-    s.add_argument("--display-interval", type=float, default=d.display_interval_m,
+    p = parser("synthetic", "write a kinematic (non-DEM) normal-fault run of known deformation",
+               "Write a run folder whose elements are moved by a prescribed normal-fault displacement field "
+               "(no DEM physics): a known deformation for testing and demonstrating post-processing. Lengths "
+               "in metres, angles in degrees.")
+    p.add_argument("out", help="folder to write (created)")
+    p.add_argument("--width", type=float, default=d.width_m, help="assembly width (m)")
+    p.add_argument("--height", type=float, default=d.height_m, help="assembly height (m)")
+    p.add_argument("--fault-x", type=float, default=d.fault_x_m, help="x where the fault meets the base (m)")
+    p.add_argument("--fault-dip", type=float, default=d.fault_dip_deg, help="fault dip (degrees, 1-89)")
+    p.add_argument("--zone", type=float, default=d.zone_m, help="half-width of the shear zone (m)")
+    p.add_argument("--display-interval", type=float, default=d.display_interval_m,
                    help="fault displacement per increment (m)")
-    s.add_argument("--increments", type=int, default=d.increments, help="increments after equilibration")
-    s.add_argument("--unit-scaling", type=float, default=d.unit_scaling_m,
+    p.add_argument("--increments", type=int, default=d.increments, help="increments after equilibration")
+    p.add_argument("--unit-scaling", type=float, default=d.unit_scaling_m,
                    help="metres per model unit: radii are 0.05-0.125 units times this (m)")
-    s.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.set_defaults(func=cmd_synthetic)
     return ap
+
+
+def cmd_init(args) -> int:
+    from cdem_engine.setup import SCENARIOS, format_runtime, scenario_parameters
+
+    title, _ = SCENARIOS[args.scenario]
+    sys.stdout.write(format_runtime(scenario_parameters(args.scenario),
+                                    f"cdem-engine runtime file, scenario '{args.scenario}': {title}"))
+    return 0
+
+
+def cmd_run(args) -> int:
+    import numba
+
+    from cdem_engine.setup import read_runtime
+    from cdem_engine.simulation import Simulation
+    from cdem_post import _threading  # noqa: F401
+
+    if args.threads is not None:
+        if not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
+            raise CdemInputError(f"--threads {args.threads}: expected 1 to {numba.config.NUMBA_NUM_THREADS}")
+        numba.set_num_threads(args.threads)
+    params = read_runtime(args.runtime, args.set)
+    if os.path.isdir(args.out) and os.listdir(args.out) and not args.resume and not args.summary_only:
+        existing = [f for f in os.listdir(args.out) if f.startswith("modelresults")]
+        if existing:
+            raise CdemInputError(f"already holds {len(existing)} increment files: use --resume to continue that run, "
+                                 "or give another --out", args.out)
+    sim = Simulation(params, args.out)
+    if args.summary_only:
+        sim.initialise()
+        from cdem_engine.writers import PARAMETERS_FILE
+
+        sys.stdout.write(open(os.path.join(args.out, PARAMETERS_FILE)).read())
+        print(os.path.abspath(args.out))
+        return 0
+    sim.run(resume=args.resume, progress=False if args.no_progress else None)
+    steps = sim.steps_run - (0 if not args.resume else 0)
+    print(f"{sim.number + 1} increments, {steps} steps, {sim.x.size} elements; {sim.wall_time_s:.1f} s of wall time "
+          f"({sim.x.size * (sim.steps_run) / max(sim.wall_time_s, 1e-9) / 1e6:.2f} M element-steps/s)", file=sys.stderr)
+    print(os.path.abspath(args.out))
+    return 0
+
+
+def cmd_synthetic(args) -> int:
+    from cdem_engine.synthetic import SyntheticNormalFault, write_synthetic_normal_fault
+
+    problems = []
+    if not 1 <= args.fault_dip <= 89:
+        problems.append(f"--fault-dip {args.fault_dip}: expected 1 to 89 degrees")
+    for name in ("width", "height", "zone", "display_interval", "unit_scaling"):
+        if getattr(args, name) <= 0:
+            problems.append(f"--{name.replace('_', '-')} {getattr(args, name)}: expected a length > 0 m")
+    if args.increments < 1:
+        problems.append(f"--increments {args.increments}: expected at least 1")
+    if 0.125 * args.unit_scaling * 6 > min(args.width, args.height):
+        problems.append(f"--unit-scaling {args.unit_scaling}: elements too large for a {args.width} x {args.height} m box")
+    if problems:
+        raise CdemInputError("; ".join(problems))
+    p = SyntheticNormalFault(width_m=args.width, height_m=args.height, fault_x_m=args.fault_x,
+                             fault_dip_deg=args.fault_dip, zone_m=args.zone, display_interval_m=args.display_interval,
+                             increments=args.increments, unit_scaling_m=args.unit_scaling, seed=args.seed)
+    print(os.path.abspath(write_synthetic_normal_fault(args.out, p)))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command == "synthetic":
-        problems = []
-        if not 1 <= args.fault_dip <= 89:
-            problems.append(f"--fault-dip {args.fault_dip}: expected 1 to 89 degrees")
-        for name in ("width", "height", "zone", "display_interval", "unit_scaling"):
-            if getattr(args, name) <= 0:
-                problems.append(f"--{name.replace('_', '-')} {getattr(args, name)}: expected a length > 0 m")
-        if args.increments < 1:
-            problems.append(f"--increments {args.increments}: expected at least 1")
-        if 0.125 * args.unit_scaling * 6 > min(args.width, args.height):
-            problems.append(f"--unit-scaling {args.unit_scaling}: elements too large for a "
-                            f"{args.width} x {args.height} m box")
-        if problems:
-            for p in problems:
-                print(f"cdem-engine: error: {p}", file=sys.stderr)
-            return 2
-        p = SyntheticNormalFault(width_m=args.width, height_m=args.height, fault_x_m=args.fault_x,
-                                 fault_dip_deg=args.fault_dip, zone_m=args.zone,
-                                 display_interval_m=args.display_interval, increments=args.increments,
-                                 unit_scaling_m=args.unit_scaling, seed=args.seed)
-        out = write_synthetic_normal_fault(args.out, p)
-        print(out)
-    return 0
+    try:
+        return args.func(args)
+    except CdemInputError as exc:
+        print(f"cdem-engine: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cdem-engine: interrupted; every increment written so far is complete (continue with --resume)",
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from cdem_engine import writers
+from cdem_engine.assembly import relaxed_packing
 
 #: cdem's four element radii, in model units (BRIEF §3)
 RADII_UNITS = (0.05, 0.075, 0.1, 0.125)
@@ -44,48 +45,6 @@ class SyntheticNormalFault:
     unit_scaling_m: float = 1000.0  # radii are cdem's 0.05-0.125 units times this
     packing_fraction: float = 0.80
     seed: int = 1
-
-
-def relaxed_packing(width_m: float, height_m: float, radii_m, fraction: float, rng: np.random.Generator,
-                    iterations: int = 1500):
-    """A dense random packing of disks in a box, by repeatedly pushing overlapping pairs apart.
-
-    Disks of the given radii (drawn uniformly) are placed at random to cover ``fraction`` of the
-    box, then each iteration moves both disks of every overlapping pair apart by half their
-    overlap and clamps them into the box. Neighbouring disks end up (nearly) touching, as in a
-    settled DEM assembly; remaining overlaps are a few per cent of a radius.
-    """
-    from scipy.spatial import cKDTree
-
-    radii_m = np.asarray(radii_m, dtype=float)
-    mean_area = np.pi * np.mean(radii_m ** 2)
-    n = int(fraction * width_m * height_m / mean_area)
-    r = rng.choice(radii_m, size=n)
-    x = rng.uniform(r, width_m - r)
-    y = rng.uniform(r, height_m - r)
-    reach = 2 * radii_m.max()
-    for _ in range(iterations):
-        pairs = cKDTree(np.column_stack([x, y])).query_pairs(reach, output_type="ndarray")
-        if pairs.size == 0:
-            break
-        i, j = pairs[:, 0], pairs[:, 1]
-        dx, dy = x[j] - x[i], y[j] - y[i]
-        d = np.hypot(dx, dy)
-        overlap = r[i] + r[j] - d
-        hit = overlap > 0
-        if not hit.any():
-            break
-        i, j, dx, dy, d, overlap = i[hit], j[hit], dx[hit], dy[hit], np.maximum(d[hit], 1e-9), overlap[hit]
-        push = 0.5 * overlap / d
-        mx = np.zeros(n)
-        my = np.zeros(n)
-        np.add.at(mx, i, -push * dx)
-        np.add.at(my, i, -push * dy)
-        np.add.at(mx, j, push * dx)
-        np.add.at(my, j, push * dy)
-        x = np.clip(x + mx, r, width_m - r)
-        y = np.clip(y + my, r, height_m - r)
-    return x, y, r
 
 
 def wall_elements(width_m: float, height_m: float, radius_m: float):

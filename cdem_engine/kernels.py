@@ -1,0 +1,299 @@
+"""numba kernels of the engine: neighbours, contact forces, integration. No I/O, no classes.
+
+Data layout (struct of arrays, SI units, per metre of thickness):
+
+- elements: ``x, y, vx, vy`` (m, m/s), ``radius`` (m), ``inv_mass`` (1/kg; 0 for walls and
+  absent elements), ``wall`` (bool), ``active`` (bool: takes part in contacts), ``group``
+  (int32, a wall's motion group; -1 for free elements), ``mu_scale``/``strength_scale`` (per
+  element multipliers of friction / cohesion or breaking strain, 1 by default);
+- contacts: a *full* Verlet list ``nb`` (n, K) int32 (-1 pads) with counts ``nbn``: each pair is
+  listed from both sides, so every element writes only its own row and no atomics are needed;
+  per slot the tangential spring displacement ``xs`` (m) and ``flags`` (bit 0: cohesion intact,
+  bit 1: bond intact). The two slots of a pair evolve as exact mirrors (the same floating-point
+  operations on negated inputs), so forces are exactly opposite.
+
+Contact laws (BRIEF §3), d the centre distance, R = ri + rj, n the unit vector from i to j:
+
+- bonded (``model == 1``): while the bond is intact, ``Fn = Kn (d − R)`` along n (attractive in
+  tension, repulsive in compression); the bond breaks for good when ``d − R >= r0 R``; a broken
+  pair only repels, ``Kn (R − d)``, when d < R.
+- frictional–cohesive (``model == 0``): ``Fn = Kn (R − d)`` for d < R; a tangential spring
+  ``Fs = Ks Xs`` with Xs the accumulated relative tangential displacement, limited to
+  ``μ Fn + C0`` while the contact's cohesion is intact and ``μ Fn`` after; at the limit the contact
+  slips (Xs is capped) and, with ``first_slip``, loses its cohesion. When d >= R the contact is
+  lost: Xs and the cohesion are reset (cohesion is never regained).
+
+Motion: ``m a = Σ contact forces − ν v + m g``, velocity Verlet (half kick, drift, force, half
+kick; damping uses the half-step velocity). Walls move with their prescribed velocities.
+Elements do not rotate (translational degrees of freedom only, as in the brief's force sum).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+FLAG_COHESION = np.int8(1)
+FLAG_BOND = np.int8(2)
+MODEL_FRICTIONAL = 0
+MODEL_BONDED = 1
+_BLOCKS = 64
+
+
+@njit(cache=True)
+def cell_list(x, y, active, x0, y0, cell, nx, ny):
+    """Counting sort of the active elements into square cells; returns (cell_start, order)."""
+    n = x.shape[0]
+    ncell = nx * ny
+    counts = np.zeros(ncell + 1, np.int64)
+    cid = np.full(n, -1, np.int64)
+    for i in range(n):
+        if active[i]:
+            cx = min(max(int((x[i] - x0) / cell), 0), nx - 1)
+            cy = min(max(int((y[i] - y0) / cell), 0), ny - 1)
+            c = cy * nx + cx
+            cid[i] = c
+            counts[c + 1] += 1
+    start = np.cumsum(counts)
+    fill = start[:-1].copy()
+    order = np.empty(start[ncell], np.int64)
+    for i in range(n):
+        c = cid[i]
+        if c >= 0:
+            order[fill[c]] = i
+            fill[c] += 1
+    return start, order
+
+
+@njit(cache=True, parallel=True)
+def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old_nb, old_nbn, old_xs, old_flags):
+    """Rebuild the full Verlet list: pairs with d < ri + rj + margin (wall–wall pairs left out).
+
+    History (xs, flags) of pairs that were listed before is carried over. Returns the largest
+    neighbour count found (> K means the arrays were too small: nothing beyond K was stored).
+    """
+    n = x.shape[0]
+    K = nb.shape[1]
+    rmax = 0.0
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for i in range(n):
+        if active[i]:
+            rmax = max(rmax, radius[i])
+            x0 = min(x0, x[i])
+            y0 = min(y0, y[i])
+            x1 = max(x1, x[i])
+            y1 = max(y1, y[i])
+    cell = 2.0 * rmax + margin
+    if not np.isfinite(x0):
+        nbn[:] = 0
+        return 0
+    nx = max(int((x1 - x0) / cell) + 1, 1)
+    ny = max(int((y1 - y0) / cell) + 1, 1)
+    start, order = cell_list(x, y, active, x0, y0, cell, nx, ny)
+    most = np.zeros(_BLOCKS, np.int64)
+    size = (n + _BLOCKS - 1) // _BLOCKS
+    for b in prange(_BLOCKS):
+        for i in range(b * size, min((b + 1) * size, n)):
+            nbn[i] = 0
+            if not active[i]:
+                continue
+            cx = min(max(int((x[i] - x0) / cell), 0), nx - 1)
+            cy = min(max(int((y[i] - y0) / cell), 0), ny - 1)
+            count = 0
+            for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    c = gy * nx + gx
+                    for k in range(start[c], start[c + 1]):
+                        j = order[k]
+                        if j == i or (wall[i] and wall[j]):
+                            continue
+                        dx = x[j] - x[i]
+                        dy = y[j] - y[i]
+                        reach = radius[i] + radius[j] + margin
+                        if dx * dx + dy * dy < reach * reach:
+                            if count < K:
+                                nb[i, count] = j
+                                xs[i, count] = 0.0
+                                flags[i, count] = 0
+                                for s in range(old_nbn[i]):
+                                    if old_nb[i, s] == j:
+                                        xs[i, count] = old_xs[i, s]
+                                        flags[i, count] = old_flags[i, s]
+                                        break
+                            count += 1
+            nbn[i] = min(count, K)
+            most[b] = max(most[b], count)
+            for s in range(nbn[i], K):
+                nb[i, s] = -1
+    return most.max()
+
+
+@njit(cache=True, parallel=True)
+def contact_forces(x, y, vx, vy, radius, active, wall, group, mu_scale, strength_scale, nb, nbn, xs, flags,
+                   material, group_mu, group_c, dt, fx, fy, sxx, syy, sxy, want_stress):
+    """Contact forces on every active non-wall element (and its average stress when asked).
+
+    ``material`` = (kn, ks, mu, c0, model, r0, first_slip): spring constants (N/m), the
+    element–element friction coefficient and cohesion (N), the model code, breaking strain r0.
+    Element–wall contacts take the friction and cohesion of the wall's group (``group_mu``,
+    ``group_c``). Stress (Pa, compression positive): ``σ = −(1/πr²) Σ f ⊗ l`` with l = r n.
+    """
+    kn, ks, mu_ee, c_ee, model, r0, first_slip = material
+    n = x.shape[0]
+    for i in prange(n):
+        fxi = 0.0
+        fyi = 0.0
+        s_xx = 0.0
+        s_yy = 0.0
+        s_xy = 0.0
+        if active[i] and not wall[i]:
+            ri = radius[i]
+            for s in range(nbn[i]):
+                j = nb[i, s]
+                dx = x[j] - x[i]
+                dy = y[j] - y[i]
+                d = np.sqrt(dx * dx + dy * dy)
+                R = ri + radius[j]
+                if d <= 0.0:
+                    continue
+                nx_ = dx / d
+                ny_ = dy / d
+                fn = 0.0  # along n: > 0 pulls i towards j
+                ft = 0.0  # along t = (-ny, nx)
+                fl = flags[i, s]
+                if model == MODEL_BONDED:
+                    if fl & FLAG_BOND:
+                        r0ij = r0 * min(strength_scale[i], strength_scale[j])
+                        if d - R >= r0ij * R:
+                            flags[i, s] = fl & ~FLAG_BOND
+                            if d < R:
+                                fn = kn * (d - R)
+                        else:
+                            fn = kn * (d - R)
+                    elif d < R:
+                        fn = kn * (d - R)
+                else:
+                    if d < R:
+                        fn = kn * (d - R)
+                        if wall[j]:
+                            mu = group_mu[group[j]] * mu_scale[i]
+                            c0 = group_c[group[j]]
+                        else:
+                            mu = mu_ee * min(mu_scale[i], mu_scale[j])
+                            c0 = c_ee * min(strength_scale[i], strength_scale[j])
+                        tx = -ny_
+                        ty = nx_
+                        vt = (vx[j] - vx[i]) * tx + (vy[j] - vy[i]) * ty
+                        xsi = xs[i, s] + vt * dt
+                        trial = ks * xsi
+                        limit = mu * (-fn)
+                        if fl & FLAG_COHESION:
+                            limit += c0
+                        if abs(trial) > limit:
+                            trial = limit if trial > 0 else -limit
+                            xsi = trial / ks
+                            if first_slip:
+                                fl = fl & ~FLAG_COHESION
+                        xs[i, s] = xsi
+                        flags[i, s] = fl
+                        ft = trial
+                    else:
+                        xs[i, s] = 0.0
+                        flags[i, s] = fl & ~FLAG_COHESION
+                if fn == 0.0 and ft == 0.0:
+                    continue
+                cfx = fn * nx_ - ft * ny_
+                cfy = fn * ny_ + ft * nx_
+                fxi += cfx
+                fyi += cfy
+                if want_stress:
+                    lx = ri * nx_
+                    ly = ri * ny_
+                    s_xx -= cfx * lx
+                    s_yy -= cfy * ly
+                    s_xy -= 0.5 * (cfx * ly + cfy * lx)
+        fx[i] = fxi
+        fy[i] = fyi
+        if want_stress:
+            area = np.pi * radius[i] * radius[i]
+            if area > 0.0 and active[i] and not wall[i]:
+                sxx[i] = s_xx / area
+                syy[i] = s_yy / area
+                sxy[i] = s_xy / area
+            else:
+                sxx[i] = 0.0
+                syy[i] = 0.0
+                sxy[i] = 0.0
+
+
+@njit(cache=True, parallel=True)
+def kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
+               damping, gx, gy, dt, half_only, x_ref, y_ref):
+    """Half kick (v += a dt/2) and, unless ``half_only``, drift (x += v dt) of every element.
+
+    ``a = f/m + g − ν v / m`` with ``f`` the contact force plus the external force (ex, ey).
+    Walls take their group's velocity. Returns the largest squared displacement since
+    (x_ref, y_ref), for the Verlet-skin rebuild test.
+    """
+    n = x.shape[0]
+    size = (n + _BLOCKS - 1) // _BLOCKS
+    most = np.zeros(_BLOCKS)
+    for b in prange(_BLOCKS):
+        for i in range(b * size, min((b + 1) * size, n)):
+            if not active[i]:
+                continue
+            if wall[i]:
+                g = group[i]
+                vx[i] = group_vx[g]
+                vy[i] = group_vy[g]
+            else:
+                im = inv_mass[i]
+                h = 0.5 * dt
+                # implicit in the damping term: stable for any ν dt / m
+                vx[i] = (vx[i] + h * ((fx[i] + ex[i]) * im + gx)) / (1.0 + h * damping * im)
+                vy[i] = (vy[i] + h * ((fy[i] + ey[i]) * im + gy)) / (1.0 + h * damping * im)
+            if not half_only:
+                x[i] += vx[i] * dt
+                y[i] += vy[i] * dt
+                ddx = x[i] - x_ref[i]
+                ddy = y[i] - y_ref[i]
+                most[b] = max(most[b], ddx * ddx + ddy * ddy)
+    return most.max()
+
+
+@njit(cache=True)
+def run_steps(nsteps, start_mid_step, elements, contacts, material, group_mu, group_c, group_vx, group_vy,
+              damping, gx, gy, dt, margin, stress_at_end):
+    """Advance ``nsteps`` velocity-Verlet steps; returns (steps completed, largest neighbour count).
+
+    A neighbour count above K means a rebuild overflowed: the step is left after its drift and
+    rebuild attempt, and the caller grows K, rebuilds and calls again with ``start_mid_step``.
+    """
+    (x, y, vx, vy, fx, fy, ex, ey, radius, inv_mass, wall, active, group, mu_scale, strength_scale,
+     x_ref, y_ref, sxx, syy, sxy) = elements
+    nb, nbn, xs, flags, nb2, nbn2, xs2, flags2 = contacts
+    K = nb.shape[1]
+    limit = (0.5 * margin) ** 2
+    for step in range(nsteps):
+        if not (start_mid_step and step == 0):
+            moved = kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
+                               damping, gx, gy, dt, False, x_ref, y_ref)
+            if moved > limit:
+                most = build_neighbours(x, y, radius, active, wall, margin, nb2, nbn2, xs2, flags2,
+                                        nb, nbn, xs, flags)
+                if most > K:
+                    return step, most
+                nb[:] = nb2
+                nbn[:] = nbn2
+                xs[:] = xs2
+                flags[:] = flags2
+                x_ref[:] = x
+                y_ref[:] = y
+        contact_forces(x, y, vx, vy, radius, active, wall, group, mu_scale, strength_scale, nb, nbn, xs, flags,
+                       material, group_mu, group_c, dt, fx, fy, sxx, syy, sxy, stress_at_end and step == nsteps - 1)
+        kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
+                   damping, gx, gy, dt, True, x_ref, y_ref)
+    return nsteps, 0
