@@ -148,14 +148,14 @@ class Parameters:
         return asdict(self)
 
 
-def _convert(key: str, spec: Key, text: str, where: str):
+def _convert(key: str, spec: Key, text: str, where: "_Where"):
     low = text.strip().lower()
     if spec.kind is bool:
         if low in ("true", "yes", "on", "1"):
             return True
         if low in ("false", "no", "off", "0"):
             return False
-        raise CdemInputError(f"{where}{key} = {text!r}: expected true or false")
+        raise where.error(f"{key} = {text!r}: expected true or false")
     if low in ("none", "null", "") and spec.default is None:
         return None
     if spec.kind is str:
@@ -163,29 +163,29 @@ def _convert(key: str, spec: Key, text: str, where: str):
     try:
         value = spec.kind(float(text)) if spec.kind is int and float(text).is_integer() else spec.kind(text)
     except ValueError:
-        raise CdemInputError(f"{where}{key} = {text!r}: expected a {'whole ' if spec.kind is int else ''}number"
+        raise where.error(f"{key} = {text!r}: expected a {'whole ' if spec.kind is int else ''}number"
                              + (f" in {spec.unit}" if spec.unit else "")) from None
     return value
 
 
-def _check(key: str, spec: Key, value, where: str):
+def _check(key: str, spec: Key, value, where: "_Where"):
     if value is None:
         return
     if spec.choices is not None and value not in spec.choices:
         if key in _UNSUPPORTED:
-            raise CdemInputError(f"{where}{key} = {value!r}: {spec.doc} (this engine does not provide it yet; "
+            raise where.error(f"{key} = {value!r}: {spec.doc} (this engine does not provide it yet; "
                                  f"remove the line or set it to {spec.default!r})")
-        raise CdemInputError(f"{where}{key} = {value!r}: expected one of {', '.join(map(str, spec.choices))}")
+        raise where.error(f"{key} = {value!r}: expected one of {', '.join(map(str, spec.choices))}")
     if spec.kind in (int, float):
         if not math.isfinite(value) or (spec.low is not None and value < spec.low) or \
                 (spec.high is not None and value > spec.high):
             if key in _UNSUPPORTED:
-                raise CdemInputError(f"{where}{key} = {value!r}: {spec.doc} (remove the line or set it to "
+                raise where.error(f"{key} = {value!r}: {spec.doc} (remove the line or set it to "
                                      f"{spec.default!r})")
             unit = f" {spec.unit}" if spec.unit else ""
-            raise CdemInputError(f"{where}{key} = {value!r}: allowed range {spec.low:g} to {spec.high:g}{unit}")
+            raise where.error(f"{key} = {value!r}: allowed range {spec.low:g} to {spec.high:g}{unit}")
     if spec.kind is bool and key in _UNSUPPORTED and value:
-        raise CdemInputError(f"{where}{key} = true: {spec.doc} (remove the line or set it to false)")
+        raise where.error(f"{key} = true: {spec.doc} (remove the line or set it to false)")
 
 
 def read_runtime(path: str | os.PathLike | None, overrides: list[str] | None = None) -> Parameters:
@@ -202,7 +202,7 @@ def read_runtime(path: str | os.PathLike | None, overrides: list[str] | None = N
             if not line:
                 continue
             m = _LINE.match(line)
-            where = f"{path}, line {no}: "
+            where = _Where(path, no)
             if not m:
                 raise CdemInputError(f"expected 'key = value', found {raw.strip()!r}", path, no)
             key, text_value = m.group(1).lower(), m.group(2)
@@ -221,11 +221,28 @@ def read_runtime(path: str | os.PathLike | None, overrides: list[str] | None = N
         key = key.lower()
         if key not in KEYS:
             raise CdemInputError(f"--set {key}: unknown key; known keys: {', '.join(KEYS)}")
-        values[key] = _convert(key, KEYS[key], text_value, "--set ")
-        _check(key, KEYS[key], values[key], "--set ")
+        values[key] = _convert(key, KEYS[key], text_value, _Where(None, None, "--set "))
+        _check(key, KEYS[key], values[key], _Where(None, None, "--set "))
     full = {k: values.get(k, spec.default) for k, spec in KEYS.items()}
-    _check_consistency(full)
+    try:
+        _check_consistency(full)
+    except CdemInputError as exc:
+        if path is None:
+            raise
+        raise CdemInputError(exc.reason + (" (with the --set values)" if overrides else ""), path) from None
     return Parameters(**full)
+
+
+@dataclass(frozen=True)
+class _Where:
+    """Where a value came from, for error messages: a file and line, or a prefix like '--set '."""
+
+    path: str | os.PathLike | None
+    line: int | None
+    prefix: str = ""
+
+    def error(self, message: str) -> CdemInputError:
+        return CdemInputError(self.prefix + message, self.path, self.line)
 
 
 def _check_consistency(p: dict) -> None:

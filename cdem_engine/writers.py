@@ -67,7 +67,7 @@ def format_increment(number: int, step: int, time_s: float, displacement: float,
     if names[:4] != expected or names[4:] not in ([], ["sxx", "syy", "sxy"]):
         raise ValueError(f"columns must be {expected} (+ sxx syy sxy), got {names}")
     n = len(columns["x"])
-    header = (f"# increment {number} step {step} time {time_s:.6f} displacement {displacement:.6f} "
+    header = (f"# increment {number} step {step} time {time_s:.10g} displacement {displacement:.10g} "
               f"elements {n}\n")
     row = " ".join(COLUMN_FORMATS[c] for c in names) + "\n"
     data = np.column_stack([np.asarray(columns[c], dtype=np.float64) for c in names])

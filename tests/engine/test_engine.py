@@ -1,0 +1,264 @@
+"""Engine runs on tiny assemblies: constants, walls, damping, stress, resume, determinism, errors."""
+
+from __future__ import annotations
+
+import filecmp
+import json
+import math
+import os
+
+import numba
+import numpy as np
+import pytest
+
+import cdem_post
+from cdem_engine import kernels
+from cdem_engine.cli import main as engine_main
+from cdem_engine.setup import KN_TABLE1, derive, read_runtime, scenario_parameters
+from cdem_engine.simulation import Simulation
+from cdem_post.cli import main as post_main
+from cdem_post.errors import CdemInputError
+
+TINY = ["width=3", "height=1.5", "unit_scaling=100", "total_time=45", "equilibration_time=15",
+        "display_interval=2", "cohesion=2e7"]
+
+
+def tiny(*extra):
+    return read_runtime(None, TINY + list(extra))
+
+
+def test_table1_constants_at_1000m():
+    d = derive(scenario_parameters("default"))
+    assert d.kn_n_per_m == KN_TABLE1 and d.ks_n_per_m == KN_TABLE1
+    m_min = 2500 * math.pi * 50.0 ** 2
+    assert d.min_mass_kg == pytest.approx(m_min)
+    assert d.dt_s == pytest.approx(0.25 * math.sqrt(m_min / KN_TABLE1))
+    assert d.damping_ns_per_m == pytest.approx(d.dt_s * 3.0e9)
+    assert d.boundary_velocity_m_per_s == pytest.approx(25 * d.dt_s)
+    assert d.radii_m == (50.0, 75.0, 100.0, 125.0)
+
+
+def test_eq5_constants_below_1000m_and_opt_out():
+    d = derive(read_runtime(None, ["unit_scaling=200"]))
+    r_avg = np.mean([10.0, 15.0, 20.0, 25.0])
+    assert d.kn_n_per_m == pytest.approx(r_avg * 19944125.80)
+    assert d.damping_ns_per_m == pytest.approx(r_avg * 1091596.58)
+    assert d.dt_s == pytest.approx(0.25 * math.sqrt(2500 * math.pi * 10.0 ** 2 / d.kn_n_per_m))
+    d2 = derive(read_runtime(None, ["unit_scaling=200", "modify_constants_by_unit_scaling=false"]))
+    assert d2.kn_n_per_m == KN_TABLE1 and d2.damping_ns_per_m == pytest.approx(d2.dt_s * 3.0e9)
+    half = derive(read_runtime(None, ["half_radii=true"]))
+    assert half.radii_m == (25.0, 37.5, 50.0, 62.5)
+
+
+def test_paper_runtimes_give_the_paper_displacements():
+    # biaxial at 1000 m: 2220 - 800 s reach axial strain 0.2 of the 5 km sample
+    p = scenario_parameters("biaxial")
+    d = derive(p)
+    assert d.boundary_velocity_m_per_s * (p.total_time - p.equilibration_time) / d.height_m == pytest.approx(0.2, rel=2e-3)
+    # the fold-and-thrust belt: 7.5 km of shortening in 21,290 s
+    p = scenario_parameters("fold-thrust-belt")
+    d = derive(p)
+    assert d.boundary_velocity_m_per_s * (p.total_time - p.equilibration_time) == pytest.approx(7500, rel=2e-3)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("widht = 3\n", "unknown key 'widht'"),
+    ("width = 300\n", "allowed range 2 to 100"),
+    ("friction = lots\n", "expected a number"),
+    ("half_radii = maybe\n", "expected true or false"),
+    ("width = 3\nwidth = 4\n", "set twice"),
+    ("boundary = rift\n", "expected one of"),
+    ("total_time = 10\nequilibration_time = 20\n", "must be shorter"),
+    ("sedimentation = true\n", "not in this version"),
+    ("this is not a key value line\n", "expected 'key = value'"),
+    ("boundary = biaxial\n", "without gravity"),
+])
+def test_bad_runtime_files(tmp_path, text, words):
+    path = tmp_path / "runtime.txt"
+    path.write_text("# a runtime file\n" + text)
+    with pytest.raises(CdemInputError, match=words) as err:
+        read_runtime(path)
+    assert err.value.path == str(path) or "line" in str(err.value)
+
+
+def test_cli_errors_exit_2(tmp_path, capsys):
+    assert engine_main(["run", "--out", str(tmp_path / "x"), "--set", "width=1"]) == 2
+    assert "allowed range" in capsys.readouterr().err
+
+
+def test_init_prints_a_runtime_that_reads_back(tmp_path, capsys):
+    for name in ("default", "normal-fault", "biaxial", "repose-collapse", "detachment", "caldera"):
+        assert engine_main(["init", "--scenario", name]) == 0
+        text = capsys.readouterr().out
+        path = tmp_path / f"{name}.txt"
+        path.write_text(text)
+        assert read_runtime(path) == scenario_parameters(name)
+
+
+def test_damping_decays_a_free_element_exactly():
+    # one free element, no contacts: v' = -nu v / m, integrated by the damped half kicks
+    n = 1
+    x, y = np.zeros(n), np.zeros(n)
+    vx, vy = np.array([1.0]), np.zeros(n)
+    z = np.zeros(n)
+    m, nu, dt = 2.0e6, 1.0e6, 0.01
+    inv = np.array([1.0 / m])
+    for _ in range(1000):
+        kernels.kick_drift(x, y, vx, vy, z, z, z, z, inv, np.zeros(n, bool), np.ones(n, bool), np.zeros(1),
+                           np.zeros(1), np.full(n, -1, np.int32), nu, 0.0, 0.0, dt, False, x.copy(), y.copy())
+        kernels.kick_drift(x, y, vx, vy, z, z, z, z, inv, np.zeros(n, bool), np.ones(n, bool), np.zeros(1),
+                           np.zeros(1), np.full(n, -1, np.int32), nu, 0.0, 0.0, dt, True, x.copy(), y.copy())
+    # each half kick divides v by (1 + nu dt / 2m): stable for any step, and within 1 % of exp(-nu t / m)
+    assert vx[0] == pytest.approx((1 + nu * dt / (2 * m)) ** -2000, rel=1e-12)
+    assert vx[0] == pytest.approx(math.exp(-nu * 10.0 / m), rel=1e-2)
+
+
+def test_kinetic_energy_decays_in_a_packed_box(tmp_path):
+    sim = Simulation(tiny("gravity=0"), tmp_path / "ke")
+    sim.initialise()
+    rng = np.random.default_rng(0)
+    free = ~sim.wall
+    sim.vx[free] = rng.normal(0, 1.0, free.sum())
+    sim.vy[free] = rng.normal(0, 1.0, free.sum())
+    mass = 1 / sim.inv_mass[free]
+
+    def ke():
+        return 0.5 * np.sum(mass * (sim.vx[free] ** 2 + sim.vy[free] ** 2))
+
+    energies = [ke()]
+    for _ in range(6):
+        sim.advance(200, False)
+        energies.append(ke())
+    assert all(b < a for a, b in zip(energies, energies[1:]))
+    assert energies[-1] < 0.05 * energies[0]
+
+
+def test_settled_layer_stress_grows_like_rho_g_depth(tmp_path):
+    p = read_runtime(None, ["width=5", "height=2.5", "unit_scaling=100", "total_time=95", "equilibration_time=90",
+                            "display_interval=1", "calculate_stress=true", "cohesion=0", "friction=0.3"])
+    sim = Simulation(p, tmp_path / "settle")
+    sim.initialise()
+    sim.advance(sim.d.steps_equilibration, stress_at_end=True)
+    free = ~sim.wall
+    top = np.percentile(sim.y[free] + sim.radius[free], 99)
+    depth = top - sim.y[free]
+    deep = depth > 40  # below the loose top layers
+    slope = np.polyfit(depth[deep], sim.syy[free][deep], 1)[0]
+    assert slope == pytest.approx(p.density * p.gravity, rel=0.25)
+
+
+@pytest.fixture(scope="module")
+def normal_fault_run(tmp_path_factory):
+    os.environ.setdefault("CDEM_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "assembly-cache"))
+    folder = tmp_path_factory.mktemp("nf") / "run"
+    sim = Simulation(tiny("calculate_stress=true"), folder)
+    sim.run(progress=False)
+    return sim, folder
+
+
+def test_run_folder_contents(normal_fault_run):
+    sim, folder = normal_fault_run
+    names = set(os.listdir(folder))
+    assert {"runtime.txt", "model_parameters.txt", "assembly.txt", "run_complete.txt", "modelresults0.txt"} <= names
+    run = cdem_post.open(folder, use_store=False)
+    assert len(run) == sim.increments_after + 2 == sim.summary()["increments"]
+    assert run.equilibration_increment == 1
+    assert run[0].columns == ("x", "y", "radius", "layer", "sxx", "syy", "sxy")
+    first = open(folder / "modelresults3.txt").readline().split()
+    assert first[:3] == ["#", "increment", "3"] and int(first[-1]) == len(run[3])
+    for k in range(2, len(run)):
+        assert run[k].displacement == pytest.approx((k - 1) * 2.0, rel=2e-3)  # display interval 2 m
+        assert run[k].step == sim.increment_step(k)
+    assert (run[-1].layer[run[-1].is_wall] == 0).all() and set(run[-1].layer[~run[-1].is_wall]) <= set(range(1, 25))
+
+
+def test_walls_move_exactly_by_the_velocity_rule(normal_fault_run):
+    sim, folder = normal_fault_run
+    run = cdem_post.open(folder, use_store=False)
+    k = sim.group_names.index("base_hanging_wall")
+    rows = np.flatnonzero(sim.group == k)
+    v = sim.d.boundary_velocity_m_per_s
+    dip = math.radians(sim.p.fault_dip)
+    steps = sim.steps_run - sim.d.steps_equilibration
+    ux = run[-1].x[rows] - run[1].x[rows]
+    uy = run[-1].y[rows] - run[1].y[rows]
+    np.testing.assert_allclose(ux, v * sim.d.dt_s * steps * math.cos(dip), atol=2e-6)
+    np.testing.assert_allclose(uy, -v * sim.d.dt_s * steps * math.sin(dip), atol=2e-6)
+    foot = np.flatnonzero(sim.group == sim.group_names.index("base_footwall"))
+    np.testing.assert_array_equal(run[-1].x[foot], run[0].x[foot])
+
+
+def test_engine_folder_imports(normal_fault_run, capsys):
+    _, folder = normal_fault_run
+    assert post_main(["import", str(folder), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["equilibration_increment"] == 1 and doc["columns"][-1] == "sxy"
+
+
+def test_resume_equals_uninterrupted(normal_fault_run, tmp_path):
+    sim_full, full = normal_fault_run
+    folder = tmp_path / "killed"
+    sim = Simulation(tiny("calculate_stress=true"), folder)
+
+    def kill_after_third(path):
+        if path.endswith("modelresults3.txt"):
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(progress=False, on_increment=kill_after_third)
+    assert not (folder / "run_complete.txt").exists()
+    assert engine_main(["run", "--out", str(folder), "--resume", "--no-progress",
+                        *sum((["--set", s] for s in TINY + ["calculate_stress=true"]), [])]) == 0
+    for k in range(sim_full.increments_after + 2):
+        name = f"modelresults{k}.txt"
+        assert filecmp.cmp(full / name, folder / name, shallow=False), name
+
+
+def test_same_result_for_one_and_two_threads(tmp_path):
+    before = numba.get_num_threads()
+    outs = []
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            folder = tmp_path / f"t{threads}"
+            Simulation(tiny("total_time=30"), folder).run(progress=False)
+            outs.append(folder)
+    finally:
+        numba.set_num_threads(before)
+    for name in os.listdir(outs[0]):
+        if name.startswith("modelresults"):
+            assert filecmp.cmp(outs[0] / name, outs[1] / name, shallow=False), name
+
+
+def test_repose_walls_are_removed_after_equilibration(tmp_path):
+    sim = Simulation(tiny("boundary=repose-collapse", "removed_walls=both", "display_interval=10"), tmp_path / "rep")
+    sim.run(progress=False)
+    run = cdem_post.open(tmp_path / "rep", use_store=False)
+    left = np.flatnonzero(sim.group == sim.group_names.index("left"))
+    assert (run[0].radius[left] > 0).all() and (run[-1].radius[left] == 0).all()
+    assert not run[-1].present[left].any()
+    assert all(inc.displacement == 0.0 for inc in run)
+
+
+def test_biaxial_run_writes_its_table(tmp_path):
+    sim = Simulation(tiny("boundary=biaxial", "gravity=0", "display_interval=0.02", "confining_pressure=2e6",
+                          "wall_friction=0"), tmp_path / "bx")
+    sim.run(progress=False)
+    import pandas as pd
+
+    table = pd.read_csv(tmp_path / "bx" / "biaxial.csv")
+    assert list(table["increment"]) == list(range(len(table)))
+    np.testing.assert_allclose(np.diff(table["axial_strain"].iloc[1:]), 0.02, rtol=2e-2)
+    assert table["confining_pressure_pa"].iloc[-1] == 2e6
+    lateral = table["sxx_pa"].iloc[1]
+    assert 0.5 * 2e6 < lateral < 1.5 * 2e6  # the sample carries about the confining pressure
+    run = cdem_post.open(tmp_path / "bx", use_store=False)
+    assert run[-1].has_stress and run[-1].displacement == pytest.approx(table["axial_strain"].iloc[-1], rel=1e-6)
+
+
+def test_summary_only(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert engine_main(["run", "--out", str(out), "--summary-only", *sum((["--set", s] for s in TINY), [])]) == 0
+    text = capsys.readouterr().out
+    assert "dt_s" in text and "kn_n_per_m" in text and "boundary_velocity_m_per_s" in text
+    assert sorted(f for f in os.listdir(out) if f.startswith("modelresults")) == ["modelresults0.txt"]

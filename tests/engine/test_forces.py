@@ -1,0 +1,129 @@
+"""Two-element cases of each force law against hand-computed forces."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cdem_engine import kernels
+
+KN = 1.0e9
+KS = 0.8e9
+
+
+def pair(x2=1.9, y2=0.0, r=1.0, wall2=False, model=kernels.MODEL_FRICTIONAL, mu=0.5, c0=0.0, first_slip=True,
+         r0=0.01, group_mu=0.3, group_c=0.0):
+    """Two elements of radius r at (0, 0) and (x2, y2); returns a dict of the kernel's arrays."""
+    s = {"x": np.array([0.0, x2]), "y": np.array([0.0, y2]), "vx": np.zeros(2), "vy": np.zeros(2),
+         "radius": np.full(2, r), "active": np.ones(2, bool), "wall": np.array([False, wall2]),
+         "group": np.array([-1, 0 if wall2 else -1], np.int32), "mu_scale": np.ones(2), "strength_scale": np.ones(2),
+         "nb": np.array([[1, -1], [0, -1]], np.int32), "nbn": np.array([1, 1], np.int32), "xs": np.zeros((2, 2)),
+         "flags": np.zeros((2, 2), np.int8), "fx": np.zeros(2), "fy": np.zeros(2), "sxx": np.zeros(2),
+         "syy": np.zeros(2), "sxy": np.zeros(2)}
+    s["material"] = (KN, KS, mu, c0, model, r0, first_slip)
+    s["group_mu"] = np.array([group_mu])
+    s["group_c"] = np.array([group_c])
+    return s
+
+
+def forces(s, dt=0.0, stress=False):
+    kernels.contact_forces(s["x"], s["y"], s["vx"], s["vy"], s["radius"], s["active"], s["wall"], s["group"],
+                           s["mu_scale"], s["strength_scale"], s["nb"], s["nbn"], s["xs"], s["flags"], s["material"],
+                           s["group_mu"], s["group_c"], dt, s["fx"], s["fy"], s["sxx"], s["syy"], s["sxy"], stress)
+    return s["fx"].copy(), s["fy"].copy()
+
+
+def test_normal_repulsion_from_overlap():
+    s = pair(x2=1.9)  # overlap 0.1 m
+    fx, fy = forces(s)
+    assert fx[0] == pytest.approx(-KN * 0.1) and fx[1] == pytest.approx(KN * 0.1)
+    assert fy.tolist() == [0.0, 0.0]
+
+
+def test_no_force_when_apart():
+    s = pair(x2=2.05)
+    fx, _ = forces(s)
+    assert fx.tolist() == [0.0, 0.0]
+
+
+def test_tangential_spring_from_relative_velocity():
+    s = pair(x2=1.9, mu=10.0)  # a high friction: no slip
+    s["vy"][1] = 2.0  # element 1 moves up past element 0
+    dt = 1e-3
+    fx, fy = forces(s, dt)
+    # t = (-ny, nx) = (0, 1): Xs = 2 m/s * 1 ms; the spring pulls 0 up and 1 down
+    assert fy[0] == pytest.approx(KS * 2e-3) and fy[1] == pytest.approx(-KS * 2e-3)
+    assert s["xs"][0, 0] == pytest.approx(2e-3) and s["xs"][1, 0] == pytest.approx(2e-3)
+    forces(s, dt)  # history accumulates
+    assert s["xs"][0, 0] == pytest.approx(4e-3)
+
+
+@pytest.mark.parametrize("c0", [0.0, 3e7])
+def test_coulomb_cap(c0):
+    s = pair(x2=1.9, mu=0.5, c0=c0)
+    s["flags"][:, 0] = kernels.FLAG_COHESION
+    s["vy"][1] = 100.0
+    fx, fy = forces(s, dt=1.0)  # a huge tangential displacement
+    fn = KN * 0.1
+    assert abs(fy[0]) == pytest.approx(0.5 * fn + c0)
+    assert s["xs"][0, 0] == pytest.approx((0.5 * fn + c0) / KS)  # the spring is capped at the limit
+
+
+def test_cohesion_lost_at_first_slip():
+    s = pair(x2=1.9, mu=0.5, c0=3e7, first_slip=True)
+    s["flags"][:, 0] = kernels.FLAG_COHESION
+    s["vy"][1] = 1e-6
+    forces(s, dt=1e-3)
+    assert s["flags"][0, 0] & kernels.FLAG_COHESION  # elastic: intact
+    s["vy"][1] = 100.0
+    forces(s, dt=1.0)
+    assert not s["flags"][0, 0] & kernels.FLAG_COHESION and not s["flags"][1, 0] & kernels.FLAG_COHESION
+    s["vy"][1] = 100.0
+    _, fy = forces(s, dt=1.0)
+    assert abs(fy[0]) == pytest.approx(0.5 * KN * 0.1)  # friction only from now on
+
+
+def test_cohesion_kept_through_slip_until_separation():
+    s = pair(x2=1.9, mu=0.5, c0=3e7, first_slip=False)
+    s["flags"][:, 0] = kernels.FLAG_COHESION
+    s["vy"][1] = 100.0
+    _, fy = forces(s, dt=1.0)
+    assert s["flags"][0, 0] & kernels.FLAG_COHESION
+    assert abs(fy[0]) == pytest.approx(0.5 * KN * 0.1 + 3e7)
+    s["x"][1] = 2.1  # separation: contact lost, history and cohesion reset
+    s["vy"][1] = 0.0
+    fx, fy = forces(s, dt=1.0)
+    assert fx.tolist() == [0.0, 0.0] and s["xs"][0, 0] == 0.0
+    assert not s["flags"][0, 0] & kernels.FLAG_COHESION
+
+
+def test_bond_pulls_in_tension_then_breaks():
+    s = pair(x2=2.01, model=kernels.MODEL_BONDED, r0=0.01)  # stretched by 0.01 m; R = 2, limit 0.02 m
+    s["flags"][:, 0] = kernels.FLAG_BOND
+    fx, _ = forces(s)
+    assert fx[0] == pytest.approx(KN * 0.01) and fx[1] == pytest.approx(-KN * 0.01)  # attraction
+    s["x"][1] = 2.03  # d - R = 0.03 >= 0.01 * 2: breaks
+    fx, _ = forces(s)
+    assert fx.tolist() == [0.0, 0.0] and not s["flags"][0, 0] & kernels.FLAG_BOND
+    s["x"][1] = 2.01
+    fx, _ = forces(s)
+    assert fx.tolist() == [0.0, 0.0]  # broken for good: no attraction
+    s["x"][1] = 1.95
+    fx, _ = forces(s)
+    assert fx[0] == pytest.approx(-KN * 0.05)  # still repels when overlapping
+
+
+def test_wall_contact_uses_the_wall_friction():
+    s = pair(x2=1.9, wall2=True, mu=0.9, group_mu=0.2)
+    s["vy"][1] = 100.0
+    fx, fy = forces(s, dt=1.0)
+    assert abs(fy[0]) == pytest.approx(0.2 * KN * 0.1)
+    assert fx[1] == 0.0 and fy[1] == 0.0  # no forces are computed on walls
+
+
+def test_element_stress_from_contact_force():
+    s = pair(x2=1.9)
+    forces(s, stress=True)
+    # compression along x: sxx = Fn * r / (pi r^2), compression positive
+    assert s["sxx"][0] == pytest.approx(KN * 0.1 * 1.0 / np.pi)
+    assert s["syy"][0] == pytest.approx(0.0, abs=1e-6) and s["sxy"][0] == pytest.approx(0.0, abs=1e-6)
