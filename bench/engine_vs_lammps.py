@@ -1,0 +1,171 @@
+"""Engine speed: our contact kernels vs LAMMPS GRANULAR on the same settled disk packings.
+
+1. LAMMPS (``pip install "lammps[mpi]"``, its own ``bin/lmp`` and ``bin/mpirun``) settles a
+   polydisperse bed (bench/lammps/in.disk_settle; radii 0.05-0.125, LJ units) of about 10,000
+   and 40,000 disks, once, cached in bench/_work/, and dumps it (in.disk_dump).
+2. In one run: LAMMPS times N steps on it (in.disk_bench: gran/hooke/history Kn 1e4, Kt 2/7 Kn,
+   Coulomb mu 0.5, gravity 10, fix viscous 0.0005, dt 1e-4, walls by wall/gran) with 2 MPI ranks;
+   ours runs the same N steps on the same disks with the same Hookean normal and tangential
+   springs, Coulomb limit, viscous damping, gravity and time step (walls as rows of wall
+   elements) with 2 numba threads. LAMMPS's contact damping (gamma_n) has no counterpart in the
+   cdem method and is left in LAMMPS; ours counts only the free disks, not its wall elements.
+3. Prints element-steps per second for each; the wall time and element-steps per second of the
+   sample normal-fault run; last line ``speedup_vs_lammps: X`` (ours / LAMMPS at 10,000 disks).
+
+    python bench/engine_vs_lammps.py [--lammps-bin DIR] [--steps 10000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))
+
+import cdem_post._threading  # noqa: E402,F401
+from cdem_engine import kernels  # noqa: E402
+
+PACKINGS = {"n10k": (20, 34.4), "n40k": (40, 68.8)}
+WORK = os.path.join(HERE, "_work")
+
+
+def find_lammps(bin_dir: str | None) -> tuple[str, str]:
+    candidates = [bin_dir] if bin_dir else []
+    candidates += [os.path.dirname(sys.executable), os.environ.get("LAMMPS_BIN", "")]
+    for d in candidates:
+        if d and os.path.exists(os.path.join(d, "lmp")) and os.path.exists(os.path.join(d, "mpirun")):
+            return os.path.join(d, "lmp"), os.path.join(d, "mpirun")
+    sys.exit("LAMMPS not found: pip install 'lammps[mpi]' in a venv and give --lammps-bin VENV/bin")
+
+
+def lammps(lmp, mpirun, args, ranks=2, cwd=WORK) -> str:
+    cmd = [mpirun, "-np", str(ranks), lmp, *args, "-log", "none"]
+    out = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    if out.returncode != 0:
+        sys.exit(f"LAMMPS failed ({' '.join(cmd)}):\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}")
+    return out.stdout
+
+
+def settled(lmp, mpirun, tag) -> np.ndarray:
+    """(id, x, y, radius) of the settled packing ``tag``, made once."""
+    os.makedirs(WORK, exist_ok=True)
+    for name in ("in.disk_settle", "in.disk_bench", "in.disk_dump"):
+        shutil.copy(os.path.join(HERE, "lammps", name), WORK)
+    dump = os.path.join(WORK, f"settled_{tag}.dump")
+    if not os.path.exists(os.path.join(WORK, f"settled_{tag}.restart")):
+        W, H = PACKINGS[tag]
+        print(f"settling {tag} with LAMMPS (once; cached in {WORK}) ...", flush=True)
+        lammps(lmp, mpirun, ["-in", "in.disk_settle", "-var", "W", str(W), "-var", "H", str(H), "-var", "tag", tag,
+                             "-screen", "none"])
+    if not os.path.exists(dump):
+        lammps(lmp, mpirun, ["-in", "in.disk_dump", "-var", "tag", tag, "-screen", "none"], ranks=1)
+    rows = [line.split() for line in open(dump).read().split("ITEM: ATOMS")[1].splitlines()[1:] if line.strip()]
+    return np.array(rows, dtype=float)
+
+
+def time_lammps(lmp, mpirun, tag, steps) -> float:
+    out = lammps(lmp, mpirun, ["-in", "in.disk_bench", "-var", "tag", tag, "-var", "N", str(steps)])
+    m = re.search(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", out)
+    if not m:
+        sys.exit("could not read LAMMPS's loop time:\n" + out[-2000:])
+    return float(m.group(1))
+
+
+def time_ours(disks: np.ndarray, steps: int, width: float) -> float:
+    """Run ``steps`` steps of our kernels on the disks inside walls of wall elements; returns seconds."""
+    x, y, r = disks[:, 1], disks[:, 2], disks[:, 3]
+    n_free = x.size
+    rw = 0.05
+    bx = np.arange(-rw, width + 2 * rw, 2 * rw)
+    top = y.max() + 1.0
+    ly = np.arange(rw, top, 2 * rw)
+    wx = np.concatenate([bx, np.full(ly.size, -rw), np.full(ly.size, width + rw)])
+    wy = np.concatenate([np.full(bx.size, -rw), ly, ly])
+    X = np.concatenate([x, wx])
+    Y = np.concatenate([y, wy])
+    R = np.concatenate([r, np.full(wx.size, rw)])
+    n = X.size
+    wall = np.zeros(n, bool)
+    wall[n_free:] = True
+    mass = np.pi * R ** 2  # density/disc 1
+    inv_mass = np.where(wall, 0.0, 1.0 / mass)
+    active = np.ones(n, bool)
+    group = np.where(wall, 0, -1).astype(np.int32)
+    z = lambda: np.zeros(n)  # noqa: E731
+    elements = (X, Y, z(), z(), z(), z(), z(), z(), R, inv_mass, wall, active, group, np.ones(n), np.ones(n),
+                X.copy(), Y.copy(), z(), z(), z())
+    K = 16
+    contacts = (np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8),
+                np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8))
+    margin = 0.05
+    nb, nbn, xs, fl, nb2, nbn2, xs2, fl2 = contacts
+    most = kernels.build_neighbours(X, Y, R, active, wall, margin, nb2, nbn2, xs2, fl2, nb, nbn, xs, fl)
+    assert most <= K, most
+    nb[:], nbn[:], xs[:], fl[:] = nb2, nbn2, xs2, fl2
+    kn = 1.0e4
+    material = (kn, 2.0 / 7.0 * kn, 0.5, 0.0, kernels.MODEL_FRICTIONAL, 0.01, True)
+    gmu, gc, gvx, gvy = np.array([0.5]), np.array([0.0]), np.zeros(1), np.zeros(1)
+    args = (elements, contacts, material, gmu, gc, gvx, gvy, 0.0005, 0.0, -10.0, 1e-4, margin, False)
+    kernels.run_steps(10, False, *args)  # compile / warm
+    t = time.perf_counter()
+    done, over = kernels.run_steps(steps, False, *args)
+    elapsed = time.perf_counter() - t
+    assert over == 0 and done == steps
+    return elapsed
+
+
+def sample_run() -> tuple[float, float]:
+    from cdem_engine.setup import read_runtime
+    from cdem_engine.simulation import Simulation
+
+    params = read_runtime(os.path.join(os.path.dirname(HERE), "sample_runs", "normal-fault.txt"))
+    folder = tempfile.mkdtemp(prefix="cdem-bench-nf-")
+    try:
+        sim = Simulation(params, folder)
+        t = time.perf_counter()
+        sim.run(progress=False)
+        wall = time.perf_counter() - t
+        return wall, sim.x.size * sim.steps_run / wall
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--lammps-bin", help="folder with LAMMPS's lmp and mpirun (a venv's bin)")
+    ap.add_argument("--steps", type=int, default=10_000)
+    args = ap.parse_args()
+    import numba
+
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    lmp, mpirun = find_lammps(args.lammps_bin)
+    ratio = None
+    for tag in ("n10k", "n40k"):
+        disks = settled(lmp, mpirun, tag)
+        width = PACKINGS[tag][0]
+        t_lmp = time_lammps(lmp, mpirun, tag, args.steps)
+        t_ours = time_ours(disks, args.steps, width)
+        rate_lmp = disks.shape[0] * args.steps / t_lmp
+        rate_ours = disks.shape[0] * args.steps / t_ours
+        print(f"{disks.shape[0]:>6,} disks, {args.steps} steps: LAMMPS (2 MPI ranks) {rate_lmp / 1e6:6.2f} M "
+              f"atom-steps/s ({t_lmp:.2f} s); ours (2 threads) {rate_ours / 1e6:6.2f} M element-steps/s "
+              f"({t_ours:.2f} s); ratio {rate_ours / rate_lmp:.2f}", flush=True)
+        if tag == "n10k":
+            ratio = rate_ours / rate_lmp
+    wall, rate = sample_run()
+    print(f"sample normal-fault run (sample_runs/normal-fault.txt): {wall:.1f} s wall time, "
+          f"{rate / 1e6:.2f} M element-steps/s")
+    print(f"speedup_vs_lammps: {ratio:.2f}")
+
+
+if __name__ == "__main__":
+    main()
