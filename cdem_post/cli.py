@@ -11,7 +11,7 @@ from cdem_post import __version__
 from cdem_post.errors import CdemInputError
 
 EPILOG = """examples:
-  cdem-post import sample_runs/synthetic-normal-fault
+  cdem-post import sample_runs/normal-fault
   cdem-post import RUN --json
   cdem-post import RUN --pattern 'inc_*.dat' --columns x,y,radius,layer,sxx,syy,sxy
   cdem-post import FTB.txt                      (a displacement table: reference + deformed)

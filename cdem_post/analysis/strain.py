@@ -45,6 +45,7 @@ from numba import njit, prange
 
 from cdem_post.analysis.displacement import (element_columns, paired_positions, resolve_index,
                                              resolve_reference)
+from cdem_engine.kernels import cell_list
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
 
@@ -52,31 +53,6 @@ FRAMES = ("eulerian", "lagrangian")
 MIN_NEIGHBOURS = 3
 SINGULAR_CONDITION = 1e12
 DEFAULT_MAX_CONDITION = 50.0
-
-
-@njit(cache=True)
-def _cell_list(px, py, use, x0, y0, cell, nx, ny):
-    """Counting sort of the used elements into cells; returns (cell_start, order)."""
-    n = px.shape[0]
-    ncell = nx * ny
-    counts = np.zeros(ncell + 1, np.int64)
-    cid = np.full(n, -1, np.int64)
-    for i in range(n):
-        if use[i]:
-            cx = min(max(int((px[i] - x0) / cell), 0), nx - 1)
-            cy = min(max(int((py[i] - y0) / cell), 0), ny - 1)
-            c = cy * nx + cx
-            cid[i] = c
-            counts[c + 1] += 1
-    start = np.cumsum(counts)
-    fill = start[:-1].copy()
-    order = np.empty(start[ncell], np.int64)
-    for i in range(n):
-        c = cid[i]
-        if c >= 0:
-            order[fill[c]] = i
-            fill[c] += 1
-    return start, order
 
 
 #: fast-math flags that keep NaN and inf semantics (no 'nnan', no 'ninf')
@@ -295,7 +271,7 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
         if nx * ny > 4 * n + 1_000_000:
             raise CdemInputError(f"strain cutoff {cutoff} m is tiny for a {span_x:.0f} x {span_y:.0f} m "
                                  "assembly; give the cutoff in metres (2 x the maximum radius)")
-        start, order = _cell_list(px, py, use, x0, y0, float(cutoff), nx, ny)
+        start, order = cell_list(px, py, use, x0, y0, float(cutoff), nx, ny)
         out = _strain_kernel(px, py, ux, uy, start, order, float(cutoff), nx, ny, int(min_count),
                              frame == "eulerian")
     cols = {name: out[j] for j, name in enumerate(QUANTITIES)}

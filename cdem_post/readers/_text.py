@@ -199,7 +199,7 @@ def parse_lines(buf, body_start, ncols, cls):
     bad : (nlines,) int32
         -1, or the 0-based column of the first field that is not a number.
     slow : (nlines,) int32
-        Fields of the line left for :func:`collect_slow` (NaN placeholders in ``out``).
+        Fields of the line left for :func:`collect_slow` (left as NaN in ``out`` until filled).
     starts, ends : (nlines,) int64
         Byte range of each line without its line end.
     """
