@@ -262,3 +262,50 @@ def test_summary_only(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "dt_s" in text and "kn_n_per_m" in text and "boundary_velocity_m_per_s" in text
     assert sorted(f for f in os.listdir(out) if f.startswith("modelresults")) == ["modelresults0.txt"]
+
+
+def _group_shift(sim, run, name):
+    rows = np.flatnonzero(sim.group == sim.group_names.index(name))
+    return run[-1].x[rows] - run[1].x[rows], run[-1].y[rows] - run[1].y[rows]
+
+
+@pytest.mark.parametrize("boundary, sign", [("caldera", -1.0), ("piston", 1.0)])
+def test_caldera_and_piston_move_the_central_block(tmp_path, boundary, sign):
+    sim = Simulation(tiny(f"boundary={boundary}"), tmp_path / boundary)
+    sim.run(progress=False)
+    run = cdem_post.open(tmp_path / boundary, use_store=False)
+    travel = sim.d.boundary_velocity_m_per_s * sim.d.dt_s * (sim.steps_run - sim.d.steps_equilibration)
+    ux, uy = _group_shift(sim, run, "base_block")
+    np.testing.assert_allclose(ux, 0.0, atol=1e-9)
+    np.testing.assert_allclose(uy, sign * travel, atol=2e-6)
+    for side in ("base_left", "base_right"):
+        np.testing.assert_allclose(_group_shift(sim, run, side)[1], 0.0, atol=1e-9)
+    assert run[-1].displacement == pytest.approx(travel, rel=1e-6)
+
+
+@pytest.mark.parametrize("walls, rate", [("right", 1), ("both", 2)])
+def test_detachment_walls_move_in(tmp_path, walls, rate):
+    sim = Simulation(tiny("boundary=detachment", f"moving_walls={walls}", "base_friction=0"), tmp_path / walls)
+    sim.run(progress=False)
+    run = cdem_post.open(tmp_path / walls, use_store=False)
+    travel = sim.d.boundary_velocity_m_per_s * sim.d.dt_s * (sim.steps_run - sim.d.steps_equilibration)
+    np.testing.assert_allclose(_group_shift(sim, run, "right")[0], -travel, atol=2e-6)
+    np.testing.assert_allclose(_group_shift(sim, run, "left")[0], travel if walls == "both" else 0.0, atol=2e-6)
+    assert run[-1].displacement == pytest.approx(rate * travel, rel=1e-6)
+    assert sim.group_mu[sim.group_names.index("base")] == 0.0 and sim.group_mu[sim.group_names.index("left")] == 0.25
+
+
+def test_inversion_reverses_the_fault(tmp_path):
+    sim = Simulation(tiny("inversion_at=0.5", "display_interval=1"), tmp_path / "inv")
+    sim.run(progress=False)
+    run = cdem_post.open(tmp_path / "inv", use_store=False)
+    # forward for half of the deformation steps, then back by the same amount: net displacement ~0
+    rows = np.flatnonzero(sim.group == sim.group_names.index("base_hanging_wall"))
+    disp = [inc.displacement for inc in run]
+    peak = int(np.argmax(disp))
+    assert 0 < peak < len(run) - 1 and disp[-1] < disp[peak]
+    ux = run[-1].x[rows] - run[1].x[rows]
+    forward = sim.inversion_step - sim.d.steps_equilibration
+    back = sim.steps_run - sim.inversion_step
+    v_dt = sim.d.boundary_velocity_m_per_s * sim.d.dt_s
+    np.testing.assert_allclose(ux, v_dt * (forward - back) * math.cos(math.radians(60)), atol=2e-6)
