@@ -59,7 +59,8 @@ def settled(lmp, mpirun, tag) -> np.ndarray:
     """(id, x, y, radius) of the settled packing ``tag``, made once."""
     os.makedirs(WORK, exist_ok=True)
     for name in ("in.disk_settle", "in.disk_bench", "in.disk_dump"):
-        shutil.copy(os.path.join(HERE, "lammps", name), WORK)
+        if not os.path.exists(os.path.join(WORK, name)):
+            shutil.copyfile(os.path.join(HERE, "lammps", name), os.path.join(WORK, name))
     dump = os.path.join(WORK, f"settled_{tag}.dump")
     if not os.path.exists(os.path.join(WORK, f"settled_{tag}.restart")):
         W, H = PACKINGS[tag]

@@ -1,0 +1,193 @@
+"""Drawing increments: elements at true size, colours, vectors, axes, scale bar, counter (BRIEF §5).
+
+Every function takes a matplotlib Axes and returns the artists it added; none calls
+``plt.show()``. Elements are one :class:`~matplotlib.collections.EllipseCollection` with
+``units="xy"``: circles whose diameters are in data units (metres), so they stay true to size
+under zoom, and which draws 100,000 elements in a fraction of a second.
+
+Colouring by layer (cdem's Results view): pre-growth layers 1–24 in alternating yellow and red
+bands (``band_layers`` layers per band), growth strata (layers above 24) in two sequences of blue
+and green (the first ``lower_growth_layers`` growth layers form the lower sequence), an optional
+highlighted group of layers, walls grey, and the weak interval semi-transparent when the run's
+parameters record one (``weak_interval`` lower/upper with ``weak_portion`` in %).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib import colors as mcolors
+from matplotlib.collections import EllipseCollection, LineCollection
+
+from cdem_post.analysis.uplift import symmetric_limits
+from cdem_post.run import Increment
+
+PREGROWTH_LAYERS = 24
+YELLOW = mcolors.to_rgba("#f2c230")
+RED = mcolors.to_rgba("#c0392b")
+WALL = mcolors.to_rgba("0.55")
+HIGHLIGHT = mcolors.to_rgba("#2e86de")
+GROWTH_LOWER = (mcolors.to_rgba("#5dade2"), mcolors.to_rgba("#1f618d"))
+GROWTH_UPPER = (mcolors.to_rgba("#82e0aa"), mcolors.to_rgba("#1e8449"))
+
+#: what ``color=`` accepts besides "layer": the default colour map and whether it diverges at 0
+QUANTITY_MAPS = {"displacement": ("viridis", False), "gamma_max": ("magma", False), "sigma_1": ("plasma", False),
+                 "uplift": ("RdBu_r", True), "dilatation": ("RdBu_r", True), "rotation": ("RdBu_r", True)}
+
+
+def layer_colors(inc: Increment, parameters: dict | None = None, band_layers: int = 2,
+                 highlight: tuple[int, int] | None = None) -> np.ndarray:
+    """RGBA colour of every element by layer (module docstring)."""
+    params = parameters or {}
+    layer = inc.layer
+    out = np.empty((len(inc), 4))
+    band = ((np.maximum(layer, 1) - 1) // max(band_layers, 1)) % 2
+    out[:] = np.where(band[:, None] == 0, YELLOW, RED)
+    growth = layer > PREGROWTH_LAYERS
+    if growth.any():
+        lower_n = params.get("lower_growth_layers")
+        lower_n = int(lower_n) if isinstance(lower_n, (int, float)) and not isinstance(lower_n, bool) else 10 ** 9
+        g = layer - PREGROWTH_LAYERS
+        alt = (g % 2)[:, None] == 0
+        lower = growth & (g <= lower_n)
+        upper = growth & (g > lower_n)
+        out[lower] = np.where(alt[lower], GROWTH_LOWER[0], GROWTH_LOWER[1])
+        out[upper] = np.where(alt[upper], GROWTH_UPPER[0], GROWTH_UPPER[1])
+    if highlight is not None:
+        lo, hi = highlight
+        out[(layer >= lo) & (layer <= hi)] = HIGHLIGHT
+    weak = weak_mask(inc, params)
+    out[weak, 3] = 0.45
+    out[inc.is_wall] = WALL
+    return out
+
+
+def weak_mask(inc: Increment, params: dict) -> np.ndarray:
+    """Elements of the weak interval recorded in the parameters (by pre-growth layer)."""
+    where = str(params.get("weak_interval", "none")).lower()
+    portion = params.get("weak_portion")
+    if where not in ("lower", "upper") or not isinstance(portion, (int, float)) or isinstance(portion, bool):
+        return np.zeros(len(inc), bool)
+    n = int(round(PREGROWTH_LAYERS * float(portion) / 100.0))
+    layer = inc.layer
+    if where == "lower":
+        return (layer >= 1) & (layer <= n)
+    return (layer > PREGROWTH_LAYERS - n) & (layer <= PREGROWTH_LAYERS)
+
+
+def value_colors(inc: Increment, values, cmap, norm) -> np.ndarray:
+    """RGBA per element from values through a colour map; NaN light grey, walls grey."""
+    import matplotlib
+
+    rgba = matplotlib.colormaps[cmap](norm(np.ma.masked_invalid(np.asarray(values, dtype=float))))
+    rgba[~np.isfinite(np.asarray(values, dtype=float))] = mcolors.to_rgba("0.85")
+    rgba[inc.is_wall] = WALL
+    return rgba
+
+
+def draw_elements(ax, inc: Increment, facecolors, show_walls: bool = True, edgecolor="none",
+                  zorder: float = 1.0) -> EllipseCollection:
+    """Elements of ``inc`` as true-size circles (diameters in data units, metres).
+
+    ``facecolors``: one RGBA per element (:func:`layer_colors`, :func:`value_colors`).
+    Absent elements are not drawn.
+    """
+    show = inc.present & (show_walls | ~inc.is_wall)
+    d = 2.0 * inc.radius[show]
+    coll = EllipseCollection(d, d, np.zeros(d.size), units="xy", offsets=np.column_stack([inc.x[show], inc.y[show]]),
+                             offset_transform=ax.transData, facecolors=np.asarray(facecolors)[show],
+                             edgecolors=edgecolor, linewidths=0.2, zorder=zorder)
+    ax.add_collection(coll)
+    return coll
+
+
+def quantity_norm(name: str, values) -> tuple[str, mcolors.Normalize]:
+    """Colour map and limits for a quantity: diverging maps are centred at 0."""
+    cmap, diverging = QUANTITY_MAPS.get(name, ("viridis", False))
+    v = np.asarray(values, dtype=float)
+    finite = v[np.isfinite(v)]
+    if diverging:
+        lo, hi = symmetric_limits(finite, 99.0)
+        return cmap, mcolors.TwoSlopeNorm(vcenter=0.0, vmin=lo, vmax=hi)
+    if finite.size == 0:
+        return cmap, mcolors.Normalize(0, 1)
+    lo, hi = np.percentile(finite, [1, 99]) if name == "gamma_max" else (finite.min(), finite.max())
+    if hi <= lo:
+        hi = lo + 1.0
+    return cmap, mcolors.Normalize(lo, hi)
+
+
+def draw_vectors(ax, x, y, ux, uy, max_arrows: int = 1500, color="k"):
+    """Displacement vectors (true length, metres) at up to ``max_arrows`` evenly chosen elements."""
+    ok = np.flatnonzero(np.isfinite(ux) & np.isfinite(uy))
+    if ok.size == 0:
+        return None
+    step = max(ok.size // max_arrows, 1)
+    k = ok[::step]
+    return ax.quiver(x[k], y[k], ux[k], uy[k], angles="xy", scale_units="xy", scale=1.0, color=color,
+                     width=0.0018, zorder=3)
+
+
+def draw_axes(ax, x, y, angle_deg, length, color="k", max_axes: int = 3000, linewidth=0.8):
+    """Axis segments (no arrowheads) of the given angles and lengths (m) centred at (x, y)."""
+    ok = np.flatnonzero(np.isfinite(angle_deg) & np.isfinite(length))
+    step = max(ok.size // max_axes, 1)
+    k = ok[::step]
+    a = np.radians(angle_deg[k])
+    half = 0.5 * length[k]
+    dx, dy = half * np.cos(a), half * np.sin(a)
+    segs = np.stack([np.column_stack([x[k] - dx, y[k] - dy]), np.column_stack([x[k] + dx, y[k] + dy])], axis=1)
+    lc = LineCollection(segs, colors=color, linewidths=linewidth, zorder=3)
+    ax.add_collection(lc)
+    return lc
+
+
+def scale_bar(ax, length_m: float | None = None):
+    """A scale bar in the lower left, in km (or m below 1 km)."""
+    from matplotlib.offsetbox import AnchoredOffsetbox, AuxTransformBox, TextArea, VPacker
+    from matplotlib.patches import Rectangle
+
+    x0, x1 = ax.get_xlim()
+    if length_m is None:
+        span = abs(x1 - x0) / 5
+        mag = 10 ** np.floor(np.log10(span))
+        length_m = float(max(m for m in (1, 2, 5, 10) if m * mag <= span) * mag)
+    label = f"{length_m / 1000:g} km" if length_m >= 1000 else f"{length_m:g} m"
+    box = AuxTransformBox(ax.transData)
+    box.add_artist(Rectangle((0, 0), length_m, 0, ec="k", lw=2.5))
+    pack = VPacker(children=[box, TextArea(label)], align="center", pad=0, sep=3)
+    anchored = AnchoredOffsetbox(loc="lower left", child=pack, frameon=False, pad=0.4, borderpad=0.5)
+    ax.add_artist(anchored)
+    return anchored
+
+
+def counter_text(inc: Increment, run_parameters: dict) -> str:
+    """'increment N · displacement D m' (axial strain for biaxial, time for repose tests)."""
+    boundary = str(run_parameters.get("boundary", ""))
+    parts = [f"increment {inc.number}"]
+    if inc.displacement is not None:
+        if boundary == "biaxial":
+            parts.append(f"axial strain {inc.displacement:.3f}")
+        elif boundary == "repose-collapse":
+            pass
+        else:
+            parts.append(f"displacement {inc.displacement:,.0f} m")
+    if inc.time is not None and (boundary == "repose-collapse" or inc.displacement is None):
+        parts.append(f"time {inc.time:,.0f} s")
+    return "  ·  ".join(parts)
+
+
+def draw_counter(ax, text: str):
+    return ax.text(0.01, 0.99, text, transform=ax.transAxes, ha="left", va="top", fontsize=9,
+                   bbox={"facecolor": "white", "alpha": 0.75, "edgecolor": "none", "pad": 2}, zorder=5)
+
+
+def frame_limits(ax, inc: Increment, margin: float = 0.03, pad_m: float = 0.0):
+    """Fit the view to the present elements (walls included) with an equal aspect."""
+    m = inc.present
+    x, y, r = inc.x[m], inc.y[m], inc.radius[m]
+    x0, x1 = float(np.min(x - r)), float(np.max(x + r))
+    y0, y1 = float(np.min(y - r)), float(np.max(y + r))
+    dx, dy = (x1 - x0) * margin + pad_m, (y1 - y0) * margin + pad_m
+    ax.set_xlim(x0 - dx, x1 + dx)
+    ax.set_ylim(y0 - dy, y1 + dy)
+    ax.set_aspect("equal")

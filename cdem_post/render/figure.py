@@ -1,0 +1,123 @@
+"""One increment as a figure: the Results view of cdem in matplotlib (BRIEF §5)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cdem_post.analysis.displacement import displacement, resolve_index
+from cdem_post.errors import CdemInputError
+from cdem_post.render import elements as el
+from cdem_post.run import Run
+
+#: --color choices: "layer" or a per-element quantity
+COLOR_CHOICES = ("layer", "displacement", "gamma_max", "sigma_1", "uplift", "dilatation", "rotation")
+LABELS = {"displacement": "displacement magnitude (m)", "gamma_max": "maximum shear strain γmax",
+          "sigma_1": "σ1 (MPa, compression positive)", "uplift": "uplift (+) / subsidence (−) (m)",
+          "dilatation": "dilatation", "rotation": "rotation (degrees, counter-clockwise +)"}
+
+
+@dataclass
+class Scene:
+    """What one call of :func:`draw_increment` drew (for updating frames)."""
+
+    elements: object
+    colorbar_mappable: object | None
+    overlays: list
+    counter: object
+
+
+def quantity(run: Run, current: int, reference, name: str) -> np.ndarray:
+    """Per-element values of ``name`` for increment ``current`` (see :data:`COLOR_CHOICES`)."""
+    from cdem_post.analysis import strain, stress, uplift
+
+    if name == "displacement":
+        return displacement(run, current, reference)["u_m"].to_numpy()
+    if name == "uplift":
+        return uplift(run, current, reference)["uplift_m"].to_numpy()
+    if name == "sigma_1":
+        return stress(run, current)["sigma_1_pa"].to_numpy() / 1e6
+    if name in ("gamma_max", "dilatation", "rotation"):
+        df = strain(run, current, reference)
+        col = {"rotation": "rotation_deg"}.get(name, name)
+        return np.where(df["well_conditioned"], df[col], np.nan)
+    raise CdemInputError(f"--color {name!r}: expected one of {', '.join(COLOR_CHOICES)}")
+
+
+def draw_increment(ax, run: Run, current=-1, color: str = "layer", reference="total", vectors: bool = False,
+                   extension_axes: bool = False, stress_axes: bool = False, highlight=None, band_layers: int = 2,
+                   norm=None, with_scale_bar: bool = True) -> Scene:
+    """Draw increment ``current`` of ``run`` on ``ax`` (elements, overlays, counter, scale bar).
+
+    Parameters
+    ----------
+    color : "layer" or a quantity of :data:`COLOR_CHOICES`
+    reference : reference for displacement/strain/uplift ("total", "incremental" or an index)
+    vectors, extension_axes, stress_axes : overlays (displacement vectors at true length; s1 axes
+        of the strain; σ1 axes of the stress)
+    norm : a fixed colour normalisation (animations keep one for all frames)
+    """
+    i = resolve_index(run, current)
+    inc = run[i]
+    params = run.parameters
+    mappable = None
+    if color == "layer":
+        fc = el.layer_colors(inc, params, band_layers, highlight)
+    else:
+        values = quantity(run, i, reference, color)
+        cmap, auto = el.quantity_norm(color, values)
+        norm = norm or auto
+        fc = el.value_colors(inc, values, cmap, norm)
+        import matplotlib.cm as cm
+
+        mappable = cm.ScalarMappable(norm=norm, cmap=cmap)
+    coll = el.draw_elements(ax, inc, fc)
+    el.frame_limits(ax, inc)
+    overlays = []
+    if vectors:
+        d = displacement(run, i, reference)
+        overlays.append(el.draw_vectors(ax, inc.x, inc.y, d["ux_m"].to_numpy(), d["uy_m"].to_numpy()))
+    if extension_axes:
+        from cdem_post.analysis import strain
+
+        s = strain(run, i, reference)
+        ok = s["well_conditioned"].to_numpy()
+        length = np.where(ok & (s["s1"] > 0), 2 * inc.radius * np.clip(s["s1"].to_numpy() / 0.5, 0.2, 1.0), np.nan)
+        overlays.append(el.draw_axes(ax, inc.x, inc.y, s["s1_angle_deg"].to_numpy(), length))
+    if stress_axes:
+        from cdem_post.analysis import stress
+
+        st = stress(run, i)
+        diff = st["differential_stress_pa"].to_numpy()
+        ref = np.nanpercentile(diff, 95) if np.isfinite(diff).any() else 1.0
+        length = 2 * inc.radius * np.clip(diff / ref, 0.15, 1.0)
+        overlays.append(el.draw_axes(ax, inc.x, inc.y, st["sigma_1_angle_deg"].to_numpy(), length, color="navy"))
+    if with_scale_bar:
+        overlays.append(el.scale_bar(ax))
+    counter = el.draw_counter(ax, el.counter_text(inc, params))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return Scene(elements=coll, colorbar_mappable=mappable, overlays=overlays, counter=counter)
+
+
+def figure_size(run: Run, index: int, width_in: float = 10.0) -> tuple[float, float]:
+    inc = run[index]
+    m = inc.present
+    w = float(np.ptp(inc.x[m])) or 1.0
+    h = float(np.ptp(inc.y[m])) or 1.0
+    return width_in, max(2.5, min(width_in * h / w * 1.15 + 0.8, 12.0))
+
+
+def render_png(run: Run, path, current=-1, color: str = "layer", reference="total", dpi: int = 120, **kw) -> str:
+    """Render one increment to a PNG (Agg, no window); returns the path."""
+    from matplotlib.figure import Figure
+
+    i = resolve_index(run, current)
+    fig = Figure(figsize=figure_size(run, i), layout="constrained")
+    ax = fig.add_subplot()
+    scene = draw_increment(ax, run, i, color, reference, **kw)
+    if scene.colorbar_mappable is not None:
+        fig.colorbar(scene.colorbar_mappable, ax=ax, label=LABELS.get(color, color), shrink=0.8)
+    fig.savefig(path, dpi=dpi)
+    return str(path)
