@@ -21,6 +21,11 @@ EPILOG = """examples:
   cdem-post export-sspx RUN --increment last --layout cdem --out run_sspx.txt
   cdem-post biaxial runs/biaxial_* --out calibration/
   cdem-post repose runs/repose
+  cdem-post render RUN --increment last --color gamma_max --out strain.png
+  cdem-post animate RUN --out run.gif --odd-only --quality 6
+  cdem-post watch RUN --poll 5 --png newest.png --until-complete     (NFS/Lustre: --poll)
+  cdem-post view RUN
+  cdem-post report RUN --out report/
 """
 
 ANALYSES = ("displacement", "strain", "stress", "uplift")
@@ -128,7 +133,166 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="CSV file for the surface points")
     add_reader_options(p)
     p.set_defaults(func=cmd_repose)
+
+    from cdem_post.render.figure import COLOR_CHOICES
+
+    p = sub(sp, "render", "draw one increment to a PNG", "Draw an increment as in cdem's Results view: "
+            "true-size elements coloured by layer or by a quantity, with optional overlays.")
+    p.add_argument("path", help="run folder, store or displacement table")
+    add_increment_options(p)
+    p.add_argument("--color", default="layer", choices=COLOR_CHOICES, help="colour by (default: layer)")
+    p.add_argument("--vectors", action="store_true", help="displacement vectors")
+    p.add_argument("--extension-axes", action="store_true", help="s1 (extension) axes of the strain")
+    p.add_argument("--stress-axes", action="store_true", help="sigma_1 axes (needs stress columns)")
+    p.add_argument("--highlight", metavar="LO-HI", help="highlight layers LO to HI, e.g. 9-12")
+    p.add_argument("--band-layers", type=int, default=2, help="pre-growth layers per colour band (default 2)")
+    p.add_argument("--dpi", type=int, default=120)
+    p.add_argument("--out", required=True, help="PNG file to write")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_render)
+
+    p = sub(sp, "animate", "animate the increments to a GIF (or MP4)", "Write an animation of the run's "
+            "increments: .gif with Pillow, .mp4 with imageio's ffmpeg plugin (pip install imageio-ffmpeg).")
+    p.add_argument("path", help="run folder or store")
+    p.add_argument("--out", required=True, help=".gif or .mp4 file")
+    p.add_argument("--color", default="layer", choices=COLOR_CHOICES)
+    p.add_argument("--reference", default="total", help="reference for quantities (default total)")
+    p.add_argument("--odd-only", action="store_true", help="odd increments only (half the size)")
+    p.add_argument("--quality", type=int, default=5, help="1 (small) to 10 (best), default 5")
+    p.add_argument("--fps", type=float, default=5.0, help="frames per second (default 5)")
+    p.add_argument("--no-progress", action="store_true")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_animate)
+
+    p = sub(sp, "watch", "import increments while a simulation writes them", "Watch a run folder and import "
+            "each increment once it is complete, keeping the store current; one line per increment. Native "
+            "file events by default; --poll SECONDS for NFS/Lustre, which deliver no events for writes "
+            "from other nodes. Ctrl-C stops.")
+    p.add_argument("folder", help="run folder being written")
+    p.add_argument("--poll", type=float, help="poll every SECONDS instead of waiting for file events")
+    p.add_argument("--settle", type=float, default=0.5,
+                   help="seconds the newest file must stay unchanged to count as complete (default 0.5)")
+    p.add_argument("--png", help="keep a PNG of the newest increment here")
+    p.add_argument("--color", default="layer", choices=COLOR_CHOICES, help="colour of the PNG / window")
+    p.add_argument("--until-complete", action="store_true", help="exit when the run's completion marker appears")
+    p.add_argument("--timeout", type=float, help="stop after SECONDS")
+    p.add_argument("--no-window", action="store_true", help="no live window even when there is a display")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_watch)
+
+    p = sub(sp, "view", "interactive viewer (slider, play, colour-by, zoom; follows a live run)",
+            "Open a window with the run: a slider over increments, play/pause, rewind, colour-by choice, "
+            "matplotlib's zoom and pan; it follows a running simulation.")
+    p.add_argument("path", help="run folder or store")
+    p.add_argument("--color", default="layer", choices=COLOR_CHOICES)
+    p.add_argument("--no-follow", action="store_true", help="do not look for new increments")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_view)
+
+    p = sub(sp, "report", "figures of a run and an index page", "Write the figures a user wants from a run "
+            "(final geometry, total gamma_max, uplift/subsidence, displacement vectors, sigma_1 when there is "
+            "stress, an animation) and index.html showing them.")
+    p.add_argument("path", help="run folder or store")
+    p.add_argument("--out", required=True, help="folder to write (created)")
+    p.add_argument("--no-animation", action="store_true")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_report)
     return ap
+
+
+def _agg():
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+def cmd_render(args) -> int:
+    _agg()
+    from cdem_post.render.figure import render_png
+
+    highlight = None
+    if args.highlight:
+        try:
+            lo, hi = (int(v) for v in args.highlight.split("-"))
+        except ValueError:
+            raise CdemInputError(f"--highlight {args.highlight!r}: expected LO-HI layer numbers, e.g. 9-12") from None
+        highlight = (lo, hi)
+    run = open_from_args(args)
+    out = render_png(run, args.out, args.increment, args.color, args.reference, dpi=args.dpi, vectors=args.vectors,
+                     extension_axes=args.extension_axes, stress_axes=args.stress_axes, highlight=highlight,
+                     band_layers=args.band_layers)
+    print(os.path.abspath(out))
+    return 0
+
+
+def cmd_animate(args) -> int:
+    _agg()
+    from cdem_post.render.animate import animate
+
+    run = open_from_args(args)
+    print(animate(run, args.out, args.color, args.reference, args.odd_only, args.quality, args.fps,
+                  progress=False if args.no_progress else None))
+    return 0
+
+
+def cmd_watch(args) -> int:
+    from cdem_post.watch import Watcher, has_display
+
+    window = None
+    if not args.no_window and has_display():
+        from cdem_post.view import Viewer
+
+        window = "pending"
+    else:
+        _agg()
+    watcher = Watcher(args.folder, store=args.store, poll=args.poll, settle=args.settle, png=args.png,
+                      color=args.color, reader_options=reader_options(args),
+                      on_import=lambda item: print(item.line(), flush=True))
+    if window is not None:
+        import matplotlib.pyplot as plt
+
+        def on_import(item):
+            print(item.line(), flush=True)
+            nonlocal window
+            if window == "pending" and watcher.run is not None:
+                window = Viewer(watcher.run, color=args.color)
+                plt.show(block=False)
+            plt.pause(0.01)
+
+        watcher.on_import = on_import
+    try:
+        count = watcher.watch(until_complete=args.until_complete, timeout=args.timeout)
+    except KeyboardInterrupt:
+        print("cdem-post watch: stopped", file=sys.stderr)
+        count = None
+    failure = watcher.reader.failure()
+    if failure:
+        print(f"the run failed: {failure}", file=sys.stderr)
+    if count is not None:
+        print(f"{count} increments imported", file=sys.stderr)
+    print(watcher.store_path)
+    return 1 if failure else 0
+
+
+def cmd_view(args) -> int:
+    from cdem_post.view import Viewer
+    from cdem_post.watch import has_display
+
+    if not has_display():
+        raise CdemInputError("cdem-post view needs a display; on a headless node use cdem-post render / animate / "
+                             "report, or watch --png")
+    Viewer(open_from_args(args), color=args.color, follow=not args.no_follow).show()
+    return 0
+
+
+def cmd_report(args) -> int:
+    _agg()
+    from cdem_post.report import make_report
+
+    run = open_from_args(args)
+    for p in make_report(run, args.out, animation=not args.no_animation):
+        print(p)
+    return 0
 
 
 def _write_or_print(df, out) -> None:

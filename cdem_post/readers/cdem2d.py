@@ -107,6 +107,8 @@ class Cdem2DFolderReader(Reader):
             raise CdemInputError(f"the header says increment {int(meta['increment'])} but the file name "
                                  f"says {frame.number}", frame.path, 1)
         out_meta = {k: meta[k] for k in ("step", "time", "displacement") if k in meta}
+        if declared is not None:
+            out_meta["declared_elements"] = int(declared)
         out_meta["header"] = table.header
         return RawIncrement(values=values, columns=out_names, meta=out_meta)
 

@@ -116,15 +116,27 @@ def quantity_norm(name: str, values) -> tuple[str, mcolors.Normalize]:
     return cmap, mcolors.Normalize(lo, hi)
 
 
-def draw_vectors(ax, x, y, ux, uy, max_arrows: int = 1500, color="k"):
-    """Displacement vectors (true length, metres) at up to ``max_arrows`` evenly chosen elements."""
+def draw_vectors(ax, x, y, ux, uy, max_arrows: int = 700, color="k"):
+    """Displacement vectors at up to ``max_arrows`` evenly chosen elements, with a key.
+
+    Arrows are scaled so that the 95th percentile of the lengths spans 6 % of the view's width;
+    the key gives a round length in metres.
+    """
     ok = np.flatnonzero(np.isfinite(ux) & np.isfinite(uy))
     if ok.size == 0:
         return None
     step = max(ok.size // max_arrows, 1)
     k = ok[::step]
-    return ax.quiver(x[k], y[k], ux[k], uy[k], angles="xy", scale_units="xy", scale=1.0, color=color,
-                     width=0.0018, zorder=3)
+    mag = np.hypot(ux[k], uy[k])
+    typical = float(np.percentile(mag, 95)) or 1.0
+    x0, x1 = ax.get_xlim()
+    scale = typical / (0.06 * abs(x1 - x0))  # data units of displacement per data unit of length
+    q = ax.quiver(x[k], y[k], ux[k], uy[k], angles="xy", scale_units="xy", scale=scale, color=color,
+                  width=0.0022, zorder=3)
+    key = float(10 ** np.floor(np.log10(typical)))
+    key = max(m * key for m in (1, 2, 5) if m * key <= typical)
+    ax.quiverkey(q, 0.88, 1.02, key, f"{key:g} m", labelpos="E", coordinates="axes")
+    return q
 
 
 def draw_axes(ax, x, y, angle_deg, length, color="k", max_axes: int = 3000, linewidth=0.8):
@@ -182,12 +194,15 @@ def draw_counter(ax, text: str):
 
 
 def frame_limits(ax, inc: Increment, margin: float = 0.03, pad_m: float = 0.0):
-    """Fit the view to the present elements (walls included) with an equal aspect."""
-    m = inc.present
+    """Fit the view to the present non-wall elements (walls near them show) with an equal aspect."""
+    m = inc.present & ~inc.is_wall
+    if not m.any():
+        m = inc.present
     x, y, r = inc.x[m], inc.y[m], inc.radius[m]
     x0, x1 = float(np.min(x - r)), float(np.max(x + r))
     y0, y1 = float(np.min(y - r)), float(np.max(y + r))
-    dx, dy = (x1 - x0) * margin + pad_m, (y1 - y0) * margin + pad_m
+    pad = 3.0 * float(np.max(r)) + pad_m
+    dx, dy = (x1 - x0) * margin + pad, (y1 - y0) * margin + pad
     ax.set_xlim(x0 - dx, x1 + dx)
     ax.set_ylim(y0 - dy, y1 + dy)
     ax.set_aspect("equal")

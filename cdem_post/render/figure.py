@@ -103,7 +103,9 @@ def draw_increment(ax, run: Run, current=-1, color: str = "layer", reference="to
 
 def figure_size(run: Run, index: int, width_in: float = 10.0) -> tuple[float, float]:
     inc = run[index]
-    m = inc.present
+    m = inc.present & ~inc.is_wall
+    if not m.any():
+        m = inc.present
     w = float(np.ptp(inc.x[m])) or 1.0
     h = float(np.ptp(inc.y[m])) or 1.0
     return width_in, max(2.5, min(width_in * h / w * 1.15 + 0.8, 12.0))

@@ -1,0 +1,96 @@
+"""Animations of a run: GIF (Pillow) or MP4 (imageio's ffmpeg plugin, when installed)."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+from tqdm import tqdm
+
+from cdem_post.errors import CdemInputError
+from cdem_post.render import elements as el
+from cdem_post.render.figure import LABELS, draw_increment, figure_size, quantity
+from cdem_post.run import Run
+
+
+def frame_indices(run: Run, odd_only: bool = False, start: int = 0, stop: int | None = None) -> list[int]:
+    """Increment indices of the frames; ``odd_only`` keeps odd increment numbers (halves the size)."""
+    idx = list(range(len(run)))[start:stop]
+    if odd_only:
+        idx = [i for i in idx if run.numbers[i] % 2 == 1] or idx[-1:]
+    return idx
+
+
+def has_ffmpeg() -> bool:
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def animate(run: Run, path, color: str = "layer", reference="total", odd_only: bool = False, quality: int = 5,
+            fps: float = 5.0, progress: bool | None = None, **draw_kw) -> str:
+    """Write an animation of every increment (or the odd ones) to ``path`` (.gif or .mp4).
+
+    ``quality`` 1–10 sets the resolution (dpi 50–140) and, for GIFs, the palette (32–256 colours).
+    One colour normalisation is used for all frames so that colours compare across frames.
+    """
+    from matplotlib.figure import Figure
+
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".gif", ".mp4"):
+        raise CdemInputError(f"{path}: the animation must be a .gif or .mp4 file")
+    if ext == ".mp4" and not has_ffmpeg():
+        raise CdemInputError("MP4 needs imageio's ffmpeg plugin: pip install imageio-ffmpeg (or write a .gif)")
+    if not 1 <= quality <= 10:
+        raise CdemInputError(f"--quality {quality}: expected 1 (small) to 10 (best)")
+    if fps <= 0:
+        raise CdemInputError(f"--fps {fps}: expected > 0")
+    frames = frame_indices(run, odd_only)
+    norm = None
+    if color != "layer":
+        cmap, norm = el.quantity_norm(color, quantity(run, frames[-1], reference, color))
+    dpi = int(50 + (quality - 1) * 10)
+    size = figure_size(run, frames[-1], 8.0)
+    # the view of the last frame (the most deformed) holds every frame
+    images = []
+    show = sys.stderr.isatty() if progress is None else progress
+    last = run[frames[-1]]
+    for i in tqdm(frames, desc="animate", unit="frame", disable=not show, leave=False):
+        fig = Figure(figsize=size)
+        ax = fig.add_axes((0.07, 0.08, 0.78 if norm is not None else 0.9, 0.86))
+        scene = draw_increment(ax, run, i, color, reference, norm=norm, **draw_kw)
+        el.frame_limits(ax, last, pad_m=0.0)
+        if scene.colorbar_mappable is not None:
+            cax = fig.add_axes((0.88, 0.15, 0.025, 0.7))
+            fig.colorbar(scene.colorbar_mappable, cax=cax, label=LABELS.get(color, color))
+        fig.set_dpi(dpi)
+        images.append(_rgb(fig))
+    import imageio.v3 as iio
+
+    tmp = path + ".part" + ext
+    try:
+        if ext == ".gif":
+            colours = int(32 + (quality - 1) * (256 - 32) / 9)
+            iio.imwrite(tmp, np.stack(images), plugin="pillow", duration=1000.0 / fps, loop=0,
+                        palettesize=colours)
+        else:
+            iio.imwrite(tmp, np.stack(images), plugin="FFMPEG", fps=fps)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return os.path.abspath(path)
+
+
+def _rgb(fig) -> np.ndarray:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
+    h, w = rgba.shape[:2]
+    return np.ascontiguousarray(rgba[: h - h % 2, : w - w % 2, :3])  # even sizes for video codecs

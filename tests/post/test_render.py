@@ -1,0 +1,120 @@
+"""Rendering checked by pixels: colours where elements rose and sank, colour bars, true sizes."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+import cdem_post
+from cdem_post.render import elements as el
+from cdem_post.render.figure import draw_increment, render_png
+
+
+def grid_run(dy_left=100.0, dy_right=-100.0, n=12, spacing=100.0):
+    gx, gy = np.meshgrid(np.arange(n) * spacing, np.arange(n // 2) * spacing)
+    x, y = gx.ravel(), gy.ravel()
+    r = np.full(x.size, 0.45 * spacing)
+    lay = np.clip((y / spacing).astype(int) + 1, 1, 24)
+    y2 = y + np.where(x < n * spacing / 2, dy_left, dy_right)
+    return cdem_post.from_arrays([dict(x=x, y=y, radius=r, layer=lay), dict(x=x, y=y2, radius=r, layer=lay)],
+                                 {"equilibration_increment": 0})
+
+
+def rendered(run, index, **kw):
+    fig = Figure(figsize=(8, 5), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.05, 0.05, 0.9, 0.9))
+    scene = draw_increment(ax, run, index, with_scale_bar=False, **kw)
+    scene.counter.set_visible(False)
+    canvas.draw()
+    img = np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
+    return fig, ax, scene, img
+
+
+def pixel_at(ax, img, x, y):
+    px, py = ax.transData.transform(np.column_stack([x, y])).T
+    h = img.shape[0]
+    return img[(h - py).astype(int), px.astype(int)]
+
+
+def test_uplift_map_is_red_up_and_blue_down():
+    run = grid_run()
+    fig, ax, scene, img = rendered(run, 1, color="uplift")
+    inc = run[1]
+    rgb = pixel_at(ax, img, inc.x, inc.y)
+    up = inc.x < 600
+    assert (rgb[up, 0] > rgb[up, 2] + 60).all()  # red
+    assert (rgb[~up, 2] > rgb[~up, 0] + 60).all()  # blue
+    norm = scene.colorbar_mappable.norm
+    assert norm.vmin == pytest.approx(-100.0) and norm.vmax == pytest.approx(100.0) and norm.vcenter == 0.0
+
+
+def test_layer_bands_and_walls():
+    run = grid_run()
+    colours = el.layer_colors(run[0], band_layers=2)
+    layer = run[0].layer
+    np.testing.assert_allclose(colours[(layer == 1) | (layer == 2)], [el.YELLOW] * int(((layer == 1) | (layer == 2)).sum()))
+    np.testing.assert_allclose(colours[(layer == 3) | (layer == 4)][0], el.RED)
+    hl = el.layer_colors(run[0], highlight=(5, 6))
+    np.testing.assert_allclose(hl[layer == 5][0], el.HIGHLIGHT)
+
+
+def test_growth_and_weak_interval_colours():
+    x = np.arange(30, dtype=float) * 10
+    lay = np.r_[np.arange(1, 25), 25, 26, 27, 28, 0, 3]
+    inc = cdem_post.from_arrays([dict(x=x, y=np.zeros(30), radius=np.full(30, 4.0), layer=lay)])[0]
+    c = el.layer_colors(inc, {"lower_growth_layers": 2, "weak_interval": "lower", "weak_portion": 25})
+    assert tuple(c[24]) in (el.GROWTH_LOWER[0], el.GROWTH_LOWER[1])
+    assert tuple(c[26]) in (el.GROWTH_UPPER[0], el.GROWTH_UPPER[1])
+    assert tuple(c[28]) == el.WALL
+    assert c[0, 3] < 1 and c[5, 3] < 1 and c[6, 3] == 1  # weak: the lower 25 % = layers 1-6
+
+
+def test_circle_sizes_match_radii_in_pixels():
+    r_m = 400.0
+    run = cdem_post.from_arrays([dict(x=[0.0, 3000.0], y=[0.0, 0.0], radius=[r_m, 10.0], layer=[3, 3])])
+    fig = Figure(figsize=(6, 6), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, 0, 1, 1))
+    el.draw_elements(ax, run[0], np.tile(el.RED, (2, 1)))
+    ax.set_xlim(-1000, 1000)
+    ax.set_ylim(-1000, 1000)
+    canvas.draw()
+    img = np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
+    red = (np.abs(img - np.array(el.RED[:3]) * 255).sum(axis=2) < 60).sum()
+    px_per_m = 600 / 2000.0
+    assert red == pytest.approx(np.pi * (r_m * px_per_m) ** 2, rel=0.03)
+
+
+def test_zoom_keeps_true_size():
+    run = cdem_post.from_arrays([dict(x=[0.0], y=[0.0], radius=[100.0], layer=[3])])
+    fig = Figure(figsize=(4, 4), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, 0, 1, 1))
+    el.draw_elements(ax, run[0], np.tile(el.RED, (1, 1)))
+    counts = []
+    for half in (1000.0, 500.0):  # zoom in 2x: the disk covers 4x the pixels
+        ax.set_xlim(-half, half)
+        ax.set_ylim(-half, half)
+        canvas.draw()
+        img = np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
+        counts.append((np.abs(img - np.array(el.RED[:3]) * 255).sum(axis=2) < 60).sum())
+    assert counts[1] / counts[0] == pytest.approx(4.0, rel=0.05)
+
+
+def test_render_png_of_a_sample_with_overlays(tmp_path):
+    from tests.conftest import REPO
+
+    run = cdem_post.open(REPO / "sample_runs" / "normal-fault", use_store=False)
+    out = render_png(run, tmp_path / "g.png", -1, "gamma_max", extension_axes=True, vectors=True)
+    from PIL import Image
+
+    img = np.asarray(Image.open(out))
+    assert img.shape[0] > 300 and img.shape[1] > 600
+    assert len(np.unique(img.reshape(-1, img.shape[2]), axis=0)) > 50  # a colour map, not a blank
