@@ -16,6 +16,9 @@ EPILOG = """examples:
   cdem-engine run nf.txt --out runs/nf --summary-only     # initialise and print the summary only
   cdem-engine run nf.txt --out runs/nf --resume           # continue a killed run from its checkpoint
   cdem-engine synthetic runs/synthetic-nf                 # a kinematic (non-DEM) run of known deformation
+  cdem-engine sweep study.toml --out runs/study --workers 2          # a parameter sweep on Dask
+  cdem-engine sweep study.toml --out runs/study --scheduler tcp://head:8786 --threads-per-run 4
+  cdem-engine sweep material.txt --preset biaxial-calibration --with-repose --out runs/cal
 """
 
 
@@ -50,6 +53,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, help="numba threads (default: all cores)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
+
+    p = parser("sweep", "run a parameter sweep as Dask tasks", "Run every variant of a sweep file (TOML: base "
+               "runtime, [set] fixed keys, [vary] lists or ranges, name pattern) as one Dask task each, on a "
+               "LocalCluster (--workers) or an existing scheduler (--scheduler), writing each run folder as "
+               "'cdem-engine run' would and DIR/sweep.csv. Running it again skips finished runs and resumes "
+               "unfinished ones.")
+    p.add_argument("sweep", help="sweep file (.toml), or with --preset the material's runtime file")
+    p.add_argument("--out", required=True, help="folder for the run folders and sweep.csv")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://head:8786)")
+    g.add_argument("--workers", type=int, help="local Dask workers (default: cores / threads-per-run)")
+    p.add_argument("--threads-per-run", type=int, default=1, help="numba threads of each run (default 1)")
+    p.add_argument("--preset", choices=["biaxial-calibration"],
+                   help="biaxial tests at 0, 5, 10, 15 and 20 MPa of the material in SWEEP")
+    p.add_argument("--with-repose", action="store_true", help="with --preset: add a repose-collapse run")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="with --preset: override a key")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_sweep)
 
     d = SyntheticNormalFault()
     p = parser("synthetic", "write a kinematic (non-DEM) normal-fault run of known deformation",
@@ -112,6 +133,29 @@ def cmd_run(args) -> int:
           f"({sim.x.size * (sim.steps_run) / max(sim.wall_time_s, 1e-9) / 1e6:.2f} M element-steps/s)", file=sys.stderr)
     print(os.path.abspath(args.out))
     return 0
+
+
+def cmd_sweep(args) -> int:
+    from cdem_engine.sweep import SWEEP_TABLE, biaxial_calibration_sweep, load_sweep, run_sweep
+
+    if args.threads_per_run < 1:
+        raise CdemInputError(f"--threads-per-run {args.threads_per_run}: expected at least 1")
+    if args.workers is not None and args.workers < 1:
+        raise CdemInputError(f"--workers {args.workers}: expected at least 1")
+    if args.preset:
+        sweep = biaxial_calibration_sweep(args.sweep, args.with_repose, args.set)
+    else:
+        if args.with_repose or args.set:
+            raise CdemInputError("--with-repose and --set go with --preset; put fixed keys in the sweep's [set]")
+        sweep = load_sweep(args.sweep)
+    table = run_sweep(sweep, args.out, args.scheduler, args.workers, args.threads_per_run,
+                      progress=False if args.no_progress else None)
+    counts = table["status"].value_counts().to_dict()
+    print(", ".join(f"{n} {k}" for k, n in counts.items()), file=sys.stderr)
+    for _, row in table[table["status"] == "failed"].iterrows():
+        print(f"failed: {row['name']}: {row['error']}", file=sys.stderr)
+    print(os.path.abspath(os.path.join(args.out, SWEEP_TABLE)))
+    return 0 if counts.get("failed", 0) == 0 else 1
 
 
 def cmd_synthetic(args) -> int:

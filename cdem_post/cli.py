@@ -197,7 +197,52 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-animation", action="store_true")
     add_reader_options(p)
     p.set_defaults(func=cmd_report)
+
+    p = sub(sp, "batch", "an analysis over many runs and increments, in parallel on Dask",
+            "Compute strain, stress, uplift, displacement or a report for many runs (a run folder, or a "
+            "folder of run folders such as a sweep) and increments as Dask tasks; results are written "
+            "next to each run (RUN/analysis/<analysis>_<N>.csv, RUN/report/).")
+    p.add_argument("paths", nargs="+", help="run folders or folders of run folders")
+    p.add_argument("--analysis", required=True, choices=["strain", "stress", "uplift", "displacement", "report"])
+    p.add_argument("--increments", default="last", help="last (default), all, 3,7,last or a slice 2:10:2")
+    p.add_argument("--reference", default="total")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", help="address of a running Dask scheduler")
+    g.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_batch)
+
+    p = sub(sp, "calibrate", "bulk C, phi and the repose angle of a calibration sweep",
+            "From the biaxial runs (and a repose-collapse run) of a sweep folder: stress-strain curves, "
+            "Mohr circles, the failure envelope with bulk cohesion C and friction angle phi and their "
+            "uncertainty, the repose angle, in one page.")
+    p.add_argument("sweep_dir", help="folder of run folders (cdem-engine sweep --preset biaxial-calibration)")
+    p.add_argument("--out", help="folder for the page and tables (default SWEEP_DIR/calibration)")
+    p.set_defaults(func=cmd_calibrate)
     return ap
+
+
+def cmd_batch(args) -> int:
+    from cdem_post.batch import run_batch
+
+    table = run_batch(args.paths, args.analysis, args.increments, args.reference, args.scheduler, args.workers,
+                      progress=False if args.no_progress else None)
+    for out in table["output"]:
+        print(out)
+    return 0
+
+
+def cmd_calibrate(args) -> int:
+    from cdem_post.batch import calibrate
+
+    res = calibrate(args.sweep_dir, args.out or os.path.join(args.sweep_dir, "calibration"))
+    print(f"bulk cohesion C = {res['cohesion_pa'] / 1e6:.4g} ± {res['cohesion_err_pa'] / 1e6:.2g} MPa")
+    print(f"friction angle phi = {res['friction_angle_deg']:.2f} ± {res['friction_angle_err_deg']:.2f} degrees "
+          f"({res['tests']} tests)")
+    if res["repose_angle_deg"] is not None:
+        print(f"repose angle = {res['repose_angle_deg']:.2f} ± {res['repose_angle_err_deg']:.2f} degrees")
+    print(res["index"])
+    return 0
 
 
 def _agg():

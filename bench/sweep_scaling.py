@@ -1,0 +1,55 @@
+"""Sweep scaling: eight small runs sequentially in one process vs the same eight on Dask.
+
+The runs: the default set-up (10 x 5 km, 1,900 elements) for 2,000 s of model time (71,000
+steps), eight frictions. Sequentially, one after the other in this process, one numba thread
+each; then through a Dask LocalCluster of two single-threaded worker processes (both cores), the
+cluster's start-up included. Prints both wall times and the scheduling overhead per run (Dask's
+wall time beyond the ideal sequential / 2, divided by the runs). Last line:
+``sweep_speedup: X`` (sequential / Dask).
+
+    python bench/sweep_scaling.py
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from cdem_engine.sweep import Sweep, Variant, run_one, run_sweep  # noqa: E402
+
+SETTINGS = ["total_time=2000", "equilibration_time=200", "display_interval=100"]
+FRICTIONS = [0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55]
+
+
+def main() -> None:
+    work = tempfile.mkdtemp(prefix="cdem-sweep-bench-")
+    try:
+        variants = [Variant(f"mu{f}", {"friction": str(f)}, tuple(SETTINGS + [f"friction={f}"])) for f in FRICTIONS]
+        sweep = Sweep(base=None, variants=variants, varied_keys=["friction"])
+        warm = run_one(None, ("total_time=30", "equilibration_time=10", "display_interval=5"),
+                       os.path.join(work, "warm"), 1)  # the packed assembly cache and numba's cache
+        assert warm["status"] == "done", warm
+        t = time.perf_counter()
+        seq = [run_one(None, v.settings, os.path.join(work, "seq", v.name), 1) for v in variants]
+        t_seq = time.perf_counter() - t
+        assert all(r["status"] == "done" for r in seq), seq
+        t = time.perf_counter()
+        table = run_sweep(sweep, os.path.join(work, "dask"), workers=2, threads_per_run=1, progress=False)
+        t_dask = time.perf_counter() - t
+        assert list(table["status"]) == ["done"] * len(variants), table
+        n = len(variants)
+        print(f"{n} runs sequentially (1 thread each): {t_seq:.1f} s ({t_seq / n:.2f} s a run)")
+        print(f"{n} runs on a Dask LocalCluster of 2 workers (start-up included): {t_dask:.1f} s")
+        print(f"scheduling overhead per run: {(t_dask - t_seq / 2) / n:.2f} s")
+        print(f"sweep_speedup: {t_seq / t_dask:.2f}")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

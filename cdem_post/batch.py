@@ -1,0 +1,180 @@
+"""Batch post-processing of many runs on Dask, and the calibration of a sweep in one command.
+
+``cdem-post batch DIR... --analysis strain|stress|uplift|report [--increments SPEC]`` computes
+per-increment results for many runs in parallel (one Dask task per run and increment) and writes
+them next to each run: ``RUN/analysis/<analysis>_<N>.csv`` (N the increment number), or
+``RUN/report/`` for ``report``. Each run is imported into its store first, so the tasks reopen it
+in milliseconds. DIR is a run folder or a folder of run folders (a sweep).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import pandas as pd
+
+from cdem_post.errors import CdemInputError
+
+ANALYSES = ("strain", "stress", "uplift", "displacement", "report")
+
+
+def find_runs(paths) -> list[str]:
+    """Run folders among ``paths`` (a run folder itself, or the run folders inside a folder)."""
+    out = []
+    for p in paths:
+        p = os.path.abspath(os.fspath(p))
+        if not os.path.isdir(p):
+            raise CdemInputError("is not a folder", p)
+        if any(f.startswith("modelresults") for f in os.listdir(p)):
+            out.append(p)
+            continue
+        subs = sorted(os.path.join(p, d) for d in os.listdir(p) if os.path.isdir(os.path.join(p, d)))
+        runs = [s for s in subs if any(f.startswith("modelresults") for f in os.listdir(s))]
+        if not runs:
+            raise CdemInputError("holds no run folders (no modelresults files in it or its subfolders)", p)
+        out += runs
+    return out
+
+
+def parse_increments(spec: str | None, n: int) -> list[int]:
+    """'last' (default), 'all', '3,7,last' or a slice 'start:stop:step' → increment indices."""
+    spec = (spec or "last").strip().lower()
+    if spec == "all":
+        return list(range(n))
+    if ":" in spec:
+        parts = [int(x) if x else None for x in spec.split(":")]
+        if len(parts) > 3:
+            raise CdemInputError(f"--increments {spec!r}: a slice is start:stop[:step]")
+        return list(range(n))[slice(*parts)]
+    out = []
+    for tok in spec.split(","):
+        tok = tok.strip()
+        if tok == "last":
+            out.append(n - 1)
+            continue
+        try:
+            k = int(tok)
+        except ValueError:
+            raise CdemInputError(f"--increments {spec!r}: expected last, all, indices like 1,5,last or a slice "
+                                 "like 2:10:2") from None
+        if not -n <= k < n:
+            raise CdemInputError(f"--increments: {k} is out of range for a run of {n} increments")
+        out.append(k % n)
+    return out
+
+
+def analysis_task(run_path: str, analysis: str, index: int | None, reference="total") -> str:
+    """One batch task: compute and write one analysis of one increment (or a report)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import cdem_post
+    from cdem_post import analysis as an
+    from cdem_post.export import write_csv
+
+    run = cdem_post.open(run_path)
+    if analysis == "report":
+        from cdem_post.report import make_report
+
+        return make_report(run, os.path.join(run_path, "report"), progress=False)[-1]
+    fn = {"strain": an.strain, "stress": an.stress, "uplift": an.uplift, "displacement": an.displacement}[analysis]
+    df = fn(run, index) if analysis == "stress" else fn(run, index, reference)
+    folder = os.path.join(run_path, "analysis")
+    os.makedirs(folder, exist_ok=True)
+    return write_csv(df, os.path.join(folder, f"{analysis}_{run.numbers[index]}.csv"))
+
+
+def run_batch(paths, analysis: str, increments: str | None = None, reference="total", scheduler: str | None = None,
+              workers: int | None = None, progress: bool | None = None, client=None) -> pd.DataFrame:
+    """Run an analysis over many runs/increments as Dask tasks; returns (run, increment, output) rows."""
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+
+    import cdem_post
+
+    if analysis not in ANALYSES:
+        raise CdemInputError(f"--analysis {analysis!r}: expected one of {', '.join(ANALYSES)}")
+    runs = find_runs(paths)
+    jobs = []
+    for r in runs:
+        res = cdem_post.import_run(r, progress=False)  # once, here: the tasks then reopen the store
+        if analysis == "report":
+            jobs.append((r, None))
+        else:
+            jobs += [(r, i) for i in parse_increments(increments, len(res.run))]
+    own = client is None
+    if own:
+        from cdem_engine.sweep import make_client
+
+        client = make_client(scheduler, workers, 1)
+    show = sys.stderr.isatty() if progress is None else progress
+    rows = []
+    try:
+        futures = {client.submit(analysis_task, r, analysis, i, reference, pure=False): (r, i) for r, i in jobs}
+        for fut in tqdm(as_completed(futures), total=len(futures), desc=analysis, unit="task", disable=not show):
+            r, i = futures[fut]
+            rows.append({"run": r, "increment": i, "output": fut.result()})
+    finally:
+        if own:
+            cluster = getattr(client, "cluster", None)
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return pd.DataFrame(rows).sort_values(["run", "increment"], na_position="first").reset_index(drop=True)
+
+
+def calibrate(sweep_dir, out_dir) -> dict:
+    """Biaxial runs (and a repose run) of a sweep → curves, Mohr circles, C, φ, repose angle, a page."""
+    import html
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import cdem_post
+    from cdem_engine.writers import atomic_write
+    from cdem_post.analysis.calibration import biaxial_calibration, repose_angle
+    from cdem_post.export import write_csv
+    from cdem_post.render.calibration import plot_mohr, plot_stress_strain
+
+    runs = [cdem_post.open(p) for p in find_runs([sweep_dir])]
+    biaxial = [r for r in runs if r.parameters.get("boundary") == "biaxial"]
+    repose = [r for r in runs if r.parameters.get("boundary") == "repose-collapse"]
+    if len(biaxial) < 2:
+        raise CdemInputError(f"found {len(biaxial)} biaxial runs; a calibration needs biaxial tests at two or more "
+                             "confining pressures (cdem-engine sweep --preset biaxial-calibration)", sweep_dir)
+    os.makedirs(out_dir, exist_ok=True)
+    curves, points, fit = biaxial_calibration(biaxial)
+    write_csv(curves, os.path.join(out_dir, "biaxial_curves.csv"))
+    write_csv(points, os.path.join(out_dir, "failure_points.csv"))
+    for name, plot, args in (("stress_strain.png", plot_stress_strain, (curves, points)),
+                             ("mohr_circles.png", plot_mohr, (points, fit))):
+        fig, ax = plt.subplots(figsize=(8, 5))
+        plot(ax, *args)
+        fig.savefig(os.path.join(out_dir, name), dpi=110, bbox_inches="tight")
+        plt.close(fig)
+    result = {"cohesion_pa": fit.cohesion_pa, "cohesion_err_pa": fit.cohesion_err_pa,
+              "friction_angle_deg": fit.friction_angle_deg, "friction_angle_err_deg": fit.friction_angle_err_deg,
+              "tests": fit.points, "repose_angle_deg": None, "repose_angle_err_deg": None}
+    if repose:
+        ra = repose_angle(repose[0])
+        result["repose_angle_deg"], result["repose_angle_err_deg"] = ra.angle_deg, ra.angle_err_deg
+    rows = [("bulk cohesion C", f"{fit.cohesion_pa / 1e6:.4g} ± {fit.cohesion_err_pa / 1e6:.2g} MPa"),
+            ("friction angle φ", f"{fit.friction_angle_deg:.2f} ± {fit.friction_angle_err_deg:.2f}°"),
+            ("tests", f"{fit.points} (R² = {fit.r_squared:.4f})")]
+    if repose:
+        rows.append(("repose angle", f"{result['repose_angle_deg']:.2f} ± {result['repose_angle_err_deg']:.2f}°"))
+    table = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in rows)
+    atomic_write(os.path.join(out_dir, "index.html"), f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
+<title>cdem calibration</title><style>body{{font-family:sans-serif;max-width:1000px;margin:2em auto}}
+img{{max-width:100%}}th{{text-align:left;padding-right:1em}}</style></head><body>
+<h1>Calibration: {html.escape(os.path.abspath(sweep_dir))}</h1><table>{table}</table>
+<figure><img src="stress_strain.png"><figcaption>Differential stress against axial strain</figcaption></figure>
+<figure><img src="mohr_circles.png"><figcaption>Mohr circles at failure and the envelope</figcaption></figure>
+<p>Tables: <a href="failure_points.csv">failure_points.csv</a>, <a href="biaxial_curves.csv">biaxial_curves.csv</a></p>
+</body></html>
+""")
+    result["index"] = os.path.abspath(os.path.join(out_dir, "index.html"))
+    return result
