@@ -102,7 +102,8 @@ def time_ours(disks: np.ndarray, steps: int, width: float) -> float:
     active = np.ones(n, bool)
     group = np.where(wall, 0, -1).astype(np.int32)
     z = lambda: np.zeros(n)  # noqa: E731
-    elements = (X, Y, z(), z(), z(), z(), z(), z(), R, inv_mass, wall, active, group, np.ones(n), np.ones(n),
+    elements = (X, Y, z(), z(), z(), z(), z(), z(), R, inv_mass, wall, active, group, np.ones(n, np.int64),
+                np.ones(n), np.ones(n),
                 X.copy(), Y.copy(), z(), z(), z())
     K = 16
     contacts = (np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8),
@@ -113,7 +114,7 @@ def time_ours(disks: np.ndarray, steps: int, width: float) -> float:
     assert most <= K, most
     nb[:], nbn[:], xs[:], fl[:] = nb2, nbn2, xs2, fl2
     kn = 1.0e4
-    material = (kn, 2.0 / 7.0 * kn, 0.5, 0.0, kernels.MODEL_FRICTIONAL, 0.01, True)
+    material = (kn, 2.0 / 7.0 * kn, 0.5, 0.0, kernels.MODEL_FRICTIONAL, 0.01, True, False)
     gmu, gc, gvx, gvy = np.array([0.5]), np.array([0.0]), np.zeros(1), np.zeros(1)
     args = (elements, contacts, material, gmu, gc, gvx, gvy, 0.0005, 0.0, -10.0, 1e-4, margin, False)
     kernels.run_steps(10, False, *args)  # compile / warm

@@ -44,7 +44,7 @@ class Boundary:
     def __post_init__(self):
         W, H = self.d.width_m, self.d.height_m
         self.rw = self.d.radii_m[0]
-        self.top = H + 2 * self.d.max_radius_m
+        self.top = (2 * H if self.p.tall_walls else H) + 2 * self.d.max_radius_m
         self.build(W, H)
 
     # -- geometry helpers --------------------------------------------------------------------
@@ -202,3 +202,26 @@ def edge_forces(x, y, radius, free, pressure_pa: float, band_m: float):
     ex[left] += pressure_pa * 2 * radius[left]
     ex[right] -= pressure_pa * 2 * radius[right]
     return ex, ey
+
+
+def surface_elements(x, y, radius, mask, column_m: float) -> np.ndarray:
+    """Indices of the highest element top (y + r) in each column of width ``column_m`` (among ``mask``)."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return idx
+    col = np.floor((x[idx] - x[idx].min()) / column_m).astype(np.int64)
+    top = y[idx] + radius[idx]
+    order = np.lexsort((-top, col))
+    first = np.r_[True, col[order][1:] != col[order][:-1]]
+    return idx[order[first]]
+
+
+def overburden_forces(x, y, radius, mask, pressure_pa: float, column_m: float):
+    """Downward forces (N/m): ``P × column width`` on the surface element of each column, so they sum
+    to the pressure times the surface's horizontal length (columns × width)."""
+    ey = np.zeros(x.size)
+    if pressure_pa == 0:
+        return ey
+    top = surface_elements(x, y, radius, mask, column_m)
+    ey[top] = -pressure_pa * column_m
+    return ey

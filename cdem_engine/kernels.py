@@ -132,16 +132,17 @@ def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old
 
 
 @njit(cache=True, parallel=True)
-def contact_forces(x, y, vx, vy, radius, active, wall, group, mu_scale, strength_scale, nb, nbn, xs, flags,
+def contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, strength_scale, nb, nbn, xs, flags,
                    material, group_mu, group_c, dt, fx, fy, sxx, syy, sxy, want_stress):
     """Contact forces on every active non-wall element (and its average stress when asked).
 
-    ``material`` = (kn, ks, mu, c0, model, r0, first_slip): spring constants (N/m), the
-    element–element friction coefficient and cohesion (N), the model code, breaking strain r0.
+    ``material`` = (kn, ks, mu, c0, model, r0, first_slip, flexural_slip): spring constants (N/m),
+    the element–element friction coefficient and cohesion (N), the model code, breaking strain r0,
+    and flexural slip (contacts between elements of different layers carry no tangential force).
     Element–wall contacts take the friction and cohesion of the wall's group (``group_mu``,
     ``group_c``). Stress (Pa, compression positive): ``σ = −(1/πr²) Σ f ⊗ l`` with l = r n.
     """
-    kn, ks, mu_ee, c_ee, model, r0, first_slip = material
+    kn, ks, mu_ee, c_ee, model, r0, first_slip, flexural = material
     n = x.shape[0]
     for i in prange(n):
         fxi = 0.0
@@ -181,6 +182,9 @@ def contact_forces(x, y, vx, vy, radius, active, wall, group, mu_scale, strength
                         if wall[j]:
                             mu = group_mu[group[j]] * mu_scale[i]
                             c0 = group_c[group[j]]
+                        elif flexural and layer[i] != layer[j]:
+                            mu = 0.0
+                            c0 = 0.0
                         else:
                             mu = mu_ee * min(mu_scale[i], mu_scale[j])
                             c0 = c_ee * min(strength_scale[i], strength_scale[j])
@@ -272,7 +276,7 @@ def run_steps(nsteps, start_mid_step, elements, contacts, material, group_mu, gr
     A neighbour count above K means a rebuild overflowed: the step is left after its drift and
     rebuild attempt, and the caller grows K, rebuilds and calls again with ``start_mid_step``.
     """
-    (x, y, vx, vy, fx, fy, ex, ey, radius, inv_mass, wall, active, group, mu_scale, strength_scale,
+    (x, y, vx, vy, fx, fy, ex, ey, radius, inv_mass, wall, active, group, layer, mu_scale, strength_scale,
      x_ref, y_ref, sxx, syy, sxy) = elements
     nb, nbn, xs, flags, nb2, nbn2, xs2, flags2 = contacts
     K = nb.shape[1]
@@ -292,8 +296,9 @@ def run_steps(nsteps, start_mid_step, elements, contacts, material, group_mu, gr
                 flags[:] = flags2
                 x_ref[:] = x
                 y_ref[:] = y
-        contact_forces(x, y, vx, vy, radius, active, wall, group, mu_scale, strength_scale, nb, nbn, xs, flags,
-                       material, group_mu, group_c, dt, fx, fy, sxx, syy, sxy, stress_at_end and step == nsteps - 1)
+        contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, strength_scale, nb, nbn, xs,
+                       flags, material, group_mu, group_c, dt, fx, fy, sxx, syy, sxy,
+                       stress_at_end and step == nsteps - 1)
         kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
                    damping, gx, gy, dt, True, x_ref, y_ref)
     return nsteps, 0

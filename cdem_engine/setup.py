@@ -83,19 +83,27 @@ KEYS: dict[str, Key] = {
     "calculate_stress": Key(False, bool, doc="write sxx syy sxy (Pa, compression positive)"),
     "seed": Key(1, int, 0, 2**31 - 1, doc="random seed of the assembly"),
     "assembly_file": Key(None, str, doc="use this assembly (x y radius per line, metres) instead of packing one"),
+    "flexural_slip": Key(False, bool, doc="contacts between different layers frictionless (granular) or "
+                         "unbonded (bonded)"),
+    "weak_interval": Key("none", str, choices=("none", "lower", "upper"), doc="a weak (and light) interval of "
+                         "whole pre-growth layers"),
+    "weak_portion": Key(50.0, float, 0.0, 100.0, doc="thickness of the weak interval, % of the 24 layers", unit="%"),
+    "weak_strength": Key(50.0, float, 0.0, 100.0, doc="friction (granular) or breaking strain (bonded) of the weak "
+                         "interval, % of the set value", unit="%"),
+    "weak_density": Key(100.0, float, 50.0, 100.0, doc="density of the weak interval, % of the set value", unit="%"),
+    "layered_friction": Key(None, float, 0.0, 2.0, doc="friction coefficient of layers 5-8, 13-16 and 21-24 "
+                            "(granular only; none: as the others)"),
+    "overburden_pressure": Key(0.0, float, 0.0, 1e9, doc="pressure on the top surface (ramped up over the first "
+                               "half of equilibration)", unit="Pa"),
+    "erosion_base_level": Key(None, float, -1e6, 1e6, doc="after equilibration, elements whose centre rises above "
+                              "this height are eroded (none: no erosion)", unit="m"),
+    "tall_walls": Key(False, bool, doc="lateral walls twice the assembly's height (for contraction)"),
     # BRIEF §3b keys of processes this version does not provide: accepted only at their off value
     "listric": Key("none", str, choices=("none",), doc="non-planar faults: not in this version"),
     "fault_file": Key(None, str, choices=(None,), doc="irregular faults: not in this version"),
-    "overburden_pressure": Key(0.0, float, 0.0, 0.0, doc="not in this version", unit="Pa"),
-    "erosion_base_level": Key(None, str, choices=(None,), doc="not in this version"),
     "sedimentation": Key(False, bool, doc="not in this version"),
-    "flexural_slip": Key(False, bool, doc="not in this version"),
-    "weak_interval": Key("none", str, choices=("none",), doc="not in this version"),
-    "layered_friction": Key(False, bool, doc="not in this version"),
-    "tall_walls": Key(False, bool, doc="not in this version"),
 }
-_UNSUPPORTED = {"listric", "fault_file", "overburden_pressure", "erosion_base_level", "sedimentation",
-                "flexural_slip", "weak_interval", "layered_friction", "tall_walls"}
+_UNSUPPORTED = {"listric", "fault_file", "sedimentation"}
 
 _LINE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*?)\s*$")
 
@@ -134,15 +142,18 @@ class Parameters:
     calculate_stress: bool
     seed: int
     assembly_file: str | None
-    listric: str
-    fault_file: str | None
-    overburden_pressure: float
-    erosion_base_level: str | None
-    sedimentation: bool
     flexural_slip: bool
     weak_interval: str
-    layered_friction: bool
+    weak_portion: float
+    weak_strength: float
+    weak_density: float
+    layered_friction: float | None
+    overburden_pressure: float
+    erosion_base_level: float | None
     tall_walls: bool
+    listric: str
+    fault_file: str | None
+    sedimentation: bool
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -257,6 +268,17 @@ def _check_consistency(p: dict) -> None:
         if p["display_interval"] >= 1:
             raise CdemInputError(f"display_interval = {p['display_interval']}: for a biaxial test it is axial "
                                  "strain per increment, e.g. 0.01")
+    if p["layered_friction"] is not None:
+        if p["material"] == "bonded":
+            raise CdemInputError(f"layered_friction = {p['layered_friction']}: layered friction is for the "
+                                 "frictional-cohesive (granular) material only")
+        if p["weak_interval"] != "none":
+            raise CdemInputError(f"layered_friction = {p['layered_friction']} and weak_interval = "
+                                 f"{p['weak_interval']} exclude each other: choose one")
+        if p["friction"] <= 0:
+            raise CdemInputError("layered_friction needs friction > 0 for the other layers")
+    if p["weak_interval"] != "none" and p["weak_portion"] <= 0:
+        raise CdemInputError(f"weak_interval = {p['weak_interval']} needs weak_portion > 0 %")
     if p["inversion_at"] is not None and p["boundary"] not in ("normal-fault", "reverse-fault"):
         raise CdemInputError(f"inversion_at = {p['inversion_at']}: inversion applies to normal-fault and "
                              f"reverse-fault boundaries, not {p['boundary']}")
@@ -345,6 +367,14 @@ SCENARIOS: dict[str, tuple[str, dict]] = {
                 {"boundary": "biaxial", "gravity": 0.0, "total_time": 2220.0, "equilibration_time": 800.0,
                  "display_interval": 0.01, "confining_pressure": 5e6, "calculate_stress": True,
                  "wall_friction": 0.0}),
+    "flexural-slip": ("50-degree reverse fault with flexural slip between layers, 15 x 3 units, half radii",
+                      {"width": 15.0, "height": 3.0, "half_radii": True, "boundary": "reverse-fault",
+                       "fault_dip": 50.0, "flexural_slip": True, "total_time": 8000.0, "equilibration_time": 1600.0,
+                       "display_interval": 25.0}),
+    "weak-substrate": ("detachment over a weak, light lower half (friction and density reduced), 15 x 3 units",
+                       {"width": 15.0, "height": 3.0, "half_radii": True, "boundary": "detachment",
+                        "weak_interval": "lower", "weak_portion": 50.0, "weak_strength": 20.0, "weak_density": 80.0,
+                        "total_time": 8000.0, "equilibration_time": 1600.0, "display_interval": 25.0}),
     "fold-thrust-belt": ("fold-and-thrust belt: 25 x 2.5 units shortened by the right wall over a detachment "
                          "(paper: 7.5 km shortening 21,290 s after equilibration)",
                          {"width": 25.0, "height": 2.5, "half_radii": True, "boundary": "detachment",

@@ -37,7 +37,7 @@ from tqdm import tqdm
 import cdem_post._threading  # noqa: F401  (OpenMP first, before kernels compile)
 from cdem_engine import kernels, writers
 from cdem_engine.assembly import layers_of, packed_assembly, write_assembly
-from cdem_engine.boundaries import Biaxial, edge_forces, make_boundary
+from cdem_engine.boundaries import Biaxial, edge_forces, make_boundary, overburden_forces
 from cdem_engine.setup import Derived, Parameters, derive, format_runtime
 from cdem_post.errors import CdemInputError
 
@@ -45,7 +45,8 @@ CHECKPOINT = "checkpoint.npz"
 BIAXIAL_TABLE = "biaxial.csv"
 ASSEMBLY_FILE = "assembly.txt"
 K_START = 16
-BIAXIAL_CHUNK = 50  # steps between updates of the confining-pressure forces
+UPDATE_CHUNK = 50  # steps between updates of surface/edge forces and erosion
+LAYERED_FRICTION_LAYERS = (5, 6, 7, 8, 13, 14, 15, 16, 21, 22, 23, 24)
 
 
 class Simulation:
@@ -58,6 +59,7 @@ class Simulation:
         self.boundary = make_boundary(params, self.d)
         self.biaxial = isinstance(self.boundary, Biaxial)
         self.stress = params.calculate_stress or self.biaxial
+        self.updates = self.biaxial or params.overburden_pressure > 0 or params.erosion_base_level is not None
         self._steps_layout()
 
     # -- schedule ----------------------------------------------------------------------------
@@ -127,7 +129,19 @@ class Simulation:
         self.wall = np.zeros(n, np.bool_)
         self.wall[n_free:] = True
         self.group = np.concatenate([np.full(n_free, -1, np.int32), *gid]).astype(np.int32)
-        mass = p.density * math.pi * self.radius ** 2
+        self.mu_scale = np.ones(n)
+        self.strength_scale = np.ones(n)
+        density = np.full(n, p.density)
+        self.weak = self.weak_elements()
+        if self.weak.any():
+            if p.material == "bonded":
+                self.strength_scale[self.weak] = p.weak_strength / 100.0
+            else:
+                self.mu_scale[self.weak] = p.weak_strength / 100.0
+            density[self.weak] *= p.weak_density / 100.0
+        if p.layered_friction is not None:
+            self.mu_scale[np.isin(self.layer, LAYERED_FRICTION_LAYERS) & ~self.wall] = p.layered_friction / p.friction
+        mass = density * math.pi * self.radius ** 2
         self.inv_mass = np.where(self.wall, 0.0, 1.0 / mass)
         self.active = np.ones(n, np.bool_)
         self.vx = np.zeros(n)
@@ -139,8 +153,6 @@ class Simulation:
         self.sxx = np.zeros(n)
         self.syy = np.zeros(n)
         self.sxy = np.zeros(n)
-        self.mu_scale = np.ones(n)
-        self.strength_scale = np.ones(n)
         self.x_ref = self.x.copy()
         self.y_ref = self.y.copy()
         self.K = K_START
@@ -159,6 +171,18 @@ class Simulation:
         if write:
             self.write_start_files()
             self.write_increment()
+
+    def weak_elements(self) -> np.ndarray:
+        """The weak interval: the lowest or highest round(24 × portion / 100) pre-growth layers."""
+        p = self.p
+        if p.weak_interval == "none":
+            return np.zeros(self.layer.size, bool)
+        k = int(round(24 * p.weak_portion / 100.0))
+        if p.weak_interval == "lower":
+            sel = (self.layer >= 1) & (self.layer <= k)
+        else:
+            sel = (self.layer > 24 - k) & (self.layer <= 24)
+        return sel & ~self.wall
 
     def _group_friction(self, name, is_base):
         p = self.p
@@ -205,11 +229,12 @@ class Simulation:
     def _material(self):
         p, d = self.p, self.d
         model = kernels.MODEL_BONDED if p.material == "bonded" else kernels.MODEL_FRICTIONAL
-        return (d.kn_n_per_m, d.ks_n_per_m, p.friction, p.cohesion, model, p.breaking_strain, p.first_slip)
+        return (d.kn_n_per_m, d.ks_n_per_m, p.friction, p.cohesion, model, p.breaking_strain, p.first_slip,
+                p.flexural_slip)
 
     def _elements(self):
         return (self.x, self.y, self.vx, self.vy, self.fx, self.fy, self.ex, self.ey, self.radius, self.inv_mass,
-                self.wall, self.active, self.group, self.mu_scale, self.strength_scale, self.x_ref, self.y_ref,
+                self.wall, self.active, self.group, self.layer, self.mu_scale, self.strength_scale, self.x_ref, self.y_ref,
                 self.sxx, self.syy, self.sxy)
 
     def _contacts(self):
@@ -217,7 +242,7 @@ class Simulation:
 
     def _forces_now(self, stress: bool = False):
         kernels.contact_forces(self.x, self.y, self.vx, self.vy, self.radius, self.active, self.wall, self.group,
-                               self.mu_scale, self.strength_scale, self.nb, self.nbn, self.xs, self.flags,
+                               self.layer, self.mu_scale, self.strength_scale, self.nb, self.nbn, self.xs, self.flags,
                                self._material(), self.group_mu, self.group_c, 0.0, self.fx, self.fy,
                                self.sxx, self.syy, self.sxy, stress)
 
@@ -247,6 +272,8 @@ class Simulation:
         inactive = ~self.active[j] | ~self.active[:, None]
         if self.p.material == "bonded":
             touching = slots & (d <= R * (1 + 1e-3)) & ~inactive & ~self.wall[j] & free[:, None]
+            if self.p.flexural_slip:  # flexural slip: no bonds between layers
+                touching &= self.layer[j] == self.layer[:, None]
             self.flags[touching] |= kernels.FLAG_BOND
         else:
             touching = slots & (d < R) & ~inactive & ~self.wall[j] & free[:, None]
@@ -262,13 +289,33 @@ class Simulation:
         top = self.group == self.group_names.index("top")
         return float(self.y[top].mean() - self.y[base].mean() - 2 * self.boundary.rw)
 
+    def overburden(self, step: int) -> float:
+        """Overburden pressure (Pa) at ``step``: ramped up over the first half of equilibration."""
+        P = self.p.overburden_pressure
+        ramp_steps = 0.5 * self.d.steps_equilibration
+        return P if ramp_steps <= 0 else P * min(step / ramp_steps, 1.0)
+
     def update_external(self, step: int) -> None:
-        if not self.biaxial:
-            return
+        """Confining-pressure (biaxial) and overburden forces for the next chunk; erosion."""
         free = ~self.wall & self.active
-        ex, ey = edge_forces(self.x, self.y, self.radius, free, self.boundary.pressure(step * self.d.dt_s),
-                             2 * self.d.max_radius_m)
-        self.ex[:], self.ey[:] = ex, ey
+        if self.p.erosion_base_level is not None and step >= self.d.steps_equilibration:
+            gone = free & (self.y > self.p.erosion_base_level)
+            if gone.any():
+                self.active[gone] = False
+                self.radius[gone] = 0.0
+                self.vx[gone] = self.vy[gone] = 0.0
+                self.eroded = getattr(self, "eroded", 0) + int(gone.sum())
+                self._rebuild()
+                free = ~self.wall & self.active
+        self.ex[:] = 0.0
+        self.ey[:] = 0.0
+        if self.biaxial:
+            ex, ey = edge_forces(self.x, self.y, self.radius, free, self.boundary.pressure(step * self.d.dt_s),
+                                 2 * self.d.max_radius_m)
+            self.ex[:], self.ey[:] = ex, ey
+        if self.p.overburden_pressure > 0:
+            self.ey += overburden_forces(self.x, self.y, self.radius, free, self.overburden(step),
+                                         2 * self.d.max_radius_m)
 
     # -- output ------------------------------------------------------------------------------
     def summary(self) -> dict:
@@ -300,7 +347,13 @@ class Simulation:
             "calculate_stress": self.stress, "wall_groups": ", ".join(self.group_names),
             "verlet_skin_m": self.margin, "assembly_source": self.assembly_source,
             "equilibration_time_s": p.equilibration_time, "total_time_s": self.steps_run * d.dt_s,
-            "sedimentation": False, "growth_layers": 0,
+            "flexural_slip": p.flexural_slip, "weak_interval": p.weak_interval,
+            "weak_portion": p.weak_portion if p.weak_interval != "none" else None,
+            "weak_strength": p.weak_strength if p.weak_interval != "none" else None,
+            "weak_density": p.weak_density if p.weak_interval != "none" else None,
+            "weak_elements": int(self.weak.sum()), "layered_friction": p.layered_friction,
+            "overburden_pressure": p.overburden_pressure, "erosion_base_level": p.erosion_base_level,
+            "tall_walls": p.tall_walls, "sedimentation": False, "growth_layers": 0,
         }
 
     def write_start_files(self) -> None:
@@ -421,8 +474,8 @@ class Simulation:
             for target in events:
                 while self.step < target:
                     chunk = target - self.step
-                    if self.biaxial:
-                        chunk = min(chunk, BIAXIAL_CHUNK - self.step % BIAXIAL_CHUNK)
+                    if self.updates:
+                        chunk = min(chunk, UPDATE_CHUNK - self.step % UPDATE_CHUNK)
                         self.update_external(self.step)
                     self.advance(chunk, stress_at_end=self.stress and self.step + chunk == target)
                     bar.update(chunk)

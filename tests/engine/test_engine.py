@@ -87,7 +87,8 @@ def test_cli_errors_exit_2(tmp_path, capsys):
 
 
 def test_init_prints_a_runtime_that_reads_back(tmp_path, capsys):
-    for name in ("default", "normal-fault", "biaxial", "repose-collapse", "detachment", "caldera"):
+    for name in ("default", "normal-fault", "biaxial", "repose-collapse", "detachment", "caldera", "flexural-slip",
+                 "weak-substrate", "fold-thrust-belt"):
         assert engine_main(["init", "--scenario", name]) == 0
         text = capsys.readouterr().out
         path = tmp_path / f"{name}.txt"

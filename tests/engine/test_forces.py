@@ -12,7 +12,7 @@ KS = 0.8e9
 
 
 def pair(x2=1.9, y2=0.0, r=1.0, wall2=False, model=kernels.MODEL_FRICTIONAL, mu=0.5, c0=0.0, first_slip=True,
-         r0=0.01, group_mu=0.3, group_c=0.0):
+         r0=0.01, group_mu=0.3, group_c=0.0, flexural=False, layers=(1, 1)):
     """Two elements of radius r at (0, 0) and (x2, y2); returns a dict of the kernel's arrays."""
     s = {"x": np.array([0.0, x2]), "y": np.array([0.0, y2]), "vx": np.zeros(2), "vy": np.zeros(2),
          "radius": np.full(2, r), "active": np.ones(2, bool), "wall": np.array([False, wall2]),
@@ -20,7 +20,8 @@ def pair(x2=1.9, y2=0.0, r=1.0, wall2=False, model=kernels.MODEL_FRICTIONAL, mu=
          "nb": np.array([[1, -1], [0, -1]], np.int32), "nbn": np.array([1, 1], np.int32), "xs": np.zeros((2, 2)),
          "flags": np.zeros((2, 2), np.int8), "fx": np.zeros(2), "fy": np.zeros(2), "sxx": np.zeros(2),
          "syy": np.zeros(2), "sxy": np.zeros(2)}
-    s["material"] = (KN, KS, mu, c0, model, r0, first_slip)
+    s["material"] = (KN, KS, mu, c0, model, r0, first_slip, flexural)
+    s["layer"] = np.array(layers, np.int64)
     s["group_mu"] = np.array([group_mu])
     s["group_c"] = np.array([group_c])
     return s
@@ -28,7 +29,7 @@ def pair(x2=1.9, y2=0.0, r=1.0, wall2=False, model=kernels.MODEL_FRICTIONAL, mu=
 
 def forces(s, dt=0.0, stress=False):
     kernels.contact_forces(s["x"], s["y"], s["vx"], s["vy"], s["radius"], s["active"], s["wall"], s["group"],
-                           s["mu_scale"], s["strength_scale"], s["nb"], s["nbn"], s["xs"], s["flags"], s["material"],
+                           s["layer"], s["mu_scale"], s["strength_scale"], s["nb"], s["nbn"], s["xs"], s["flags"], s["material"],
                            s["group_mu"], s["group_c"], dt, s["fx"], s["fy"], s["sxx"], s["syy"], s["sxy"], stress)
     return s["fx"].copy(), s["fy"].copy()
 
@@ -127,3 +128,23 @@ def test_element_stress_from_contact_force():
     # compression along x: sxx = Fn * r / (pi r^2), compression positive
     assert s["sxx"][0] == pytest.approx(KN * 0.1 * 1.0 / np.pi)
     assert s["syy"][0] == pytest.approx(0.0, abs=1e-6) and s["sxy"][0] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_flexural_slip_contacts_carry_no_tangential_force():
+    s = pair(x2=1.9, mu=0.5, c0=3e7, flexural=True, layers=(3, 4))
+    s["flags"][:, 0] = kernels.FLAG_COHESION
+    s["vy"][1] = 1.0
+    fx, fy = forces(s, dt=1e-3)
+    assert fy.tolist() == [0.0, 0.0] and fx[0] == pytest.approx(-KN * 0.1)  # normal force only
+    same = pair(x2=1.9, mu=0.5, flexural=True, layers=(4, 4))  # within a layer: friction as usual
+    same["vy"][1] = 1.0
+    _, fy = forces(same, dt=1e-3)
+    assert fy[0] == pytest.approx(KS * 1e-3)
+
+
+def test_weak_elements_use_the_reduced_friction():
+    s = pair(x2=1.9, mu=0.5)
+    s["mu_scale"][:] = [0.2, 1.0]  # element 0 is in the weak interval: 20 % of the friction
+    s["vy"][1] = 100.0
+    _, fy = forces(s, dt=1.0)
+    assert abs(fy[0]) == pytest.approx(0.2 * 0.5 * KN * 0.1)
