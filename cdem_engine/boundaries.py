@@ -179,6 +179,8 @@ BOUNDARY_CLASSES = {"normal-fault": PlanarFault, "reverse-fault": PlanarFault, "
 
 
 def make_boundary(p: Parameters, d: Derived) -> Boundary:
+    if p.listric != "none":
+        return NonPlanarFault(p, d)
     return BOUNDARY_CLASSES[p.boundary](p, d)
 
 
@@ -225,3 +227,165 @@ def overburden_forces(x, y, radius, mask, pressure_pa: float, column_m: float):
     top = surface_elements(x, y, radius, mask, column_m)
     ey[top] = -pressure_pa * column_m
     return ey
+
+
+# -- non-planar faults ------------------------------------------------------------------------
+
+def listric_trace(x_top: float, height_m: float, lowermost_dip_deg: float, segments: int = 60):
+    """Vertices (top → base) of a listric fault: 90° at the top, ``lowermost_dip_deg`` at the base.
+
+    The dip falls linearly with depth; the fault dips towards +x, so x grows downwards:
+    ``dx/d(depth) = cot(dip)``.
+    """
+    y = np.linspace(height_m, 0.0, segments + 1)
+    dip = np.radians(lowermost_dip_deg + (90.0 - lowermost_dip_deg) * y / height_m)
+    mid_cot = 0.5 * (1 / np.tan(dip[1:]) + 1 / np.tan(dip[:-1]))
+    x = x_top + np.concatenate([[0.0], np.cumsum(mid_cot * -np.diff(y))])
+    return x, y
+
+
+def _segments_cross(p1, p2, q1, q2) -> bool:
+    def orient(a, b, c):
+        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    return (orient(p1, p2, q1) * orient(p1, p2, q2) < 0) and (orient(q1, q2, p1) * orient(q1, q2, p2) < 0)
+
+
+def read_fault_file(path, width_m: float, height_m: float):
+    """Vertices (x y in metres, one per line, from the top down) of an irregular fault, validated."""
+    from cdem_post.errors import CdemInputError
+    from cdem_post.readers._table import parse_table
+
+    table = parse_table(path)
+    if table.values.shape[1] != 2:
+        raise CdemInputError(f"a fault file has two columns, x y (metres); found {table.values.shape[1]}", path)
+    x, y = table.values[:, 0], table.values[:, 1]
+    if x.size < 2:
+        raise CdemInputError("a fault needs at least two vertices", path)
+    bad = np.flatnonzero(~np.isfinite(x) | ~np.isfinite(y))
+    if bad.size:
+        raise CdemInputError("expected finite x y", path, int(table.body_lines[bad[0]]))
+    outside = np.flatnonzero((x < 0) | (x > width_m) | (y < -1e-6) | (y > height_m * 1.000001))
+    if outside.size:
+        k = int(outside[0])
+        raise CdemInputError(f"vertex ({x[k]:g}, {y[k]:g}) is outside the {width_m:g} x {height_m:g} m assembly",
+                             path, int(table.body_lines[k]))
+    pts = np.column_stack([x, y])
+    for a in range(x.size - 1):
+        for b in range(a + 2, x.size - 1):
+            if _segments_cross(pts[a], pts[a + 1], pts[b], pts[b + 1]):
+                raise CdemInputError(f"the trace crosses itself (segments {a + 1} and {b + 1})", path,
+                                     int(table.body_lines[b]))
+    climb = np.flatnonzero(np.diff(y) >= 0)
+    if climb.size:
+        k = int(climb[0]) + 1
+        raise CdemInputError("vertices must be ordered from the top down (y decreasing)", path,
+                             int(table.body_lines[k]))
+    # extend to the top (vertically) and to the base (along the last segment)
+    if y[0] < height_m:
+        x, y = np.r_[x[0], x], np.r_[height_m, y]
+    if y[-1] > 0:
+        dx, dy = x[-1] - x[-2], y[-1] - y[-2]
+        x, y = np.r_[x, x[-1] + dx * (0 - y[-1]) / dy], np.r_[y, 0.0]
+    return x, y
+
+
+class Polyline:
+    """A fault trace parametrised by arc length (m)."""
+
+    def __init__(self, x, y):
+        self.x = np.asarray(x, float)
+        self.y = np.asarray(y, float)
+        seg = np.hypot(np.diff(self.x), np.diff(self.y))
+        self.s = np.concatenate([[0.0], np.cumsum(seg)])
+
+    @property
+    def length(self) -> float:
+        return float(self.s[-1])
+
+    def at(self, s):
+        s = np.asarray(s, float)
+        return np.interp(s, self.s, self.x), np.interp(s, self.s, self.y)
+
+    def x_at_height(self, y):
+        """x of the trace at height y (the trace is single-valued in y)."""
+        return np.interp(y, self.y[::-1], self.x[::-1])
+
+    def distance(self, px, py):
+        """Distance of points to the polyline."""
+        best = np.full(np.shape(px), np.inf)
+        for k in range(self.x.size - 1):
+            ax, ay, bx, by = self.x[k], self.y[k], self.x[k + 1], self.y[k + 1]
+            dx, dy = bx - ax, by - ay
+            t = np.clip(((px - ax) * dx + (py - ay) * dy) / (dx * dx + dy * dy), 0.0, 1.0)
+            best = np.minimum(best, np.hypot(px - (ax + t * dx), py - (ay + t * dy)))
+        return best
+
+
+class NonPlanarFault(Boundary):
+    """The left wall sculpted into a listric or irregular fault; the footwall removed.
+
+    ``constant-heave``: the fault's wall elements move horizontally away from the hanging wall
+    (to the left) at v; the hanging-wall base moves down at ``v tan δ`` (δ the lowermost dip) so
+    that it stays on the lowermost segment; the right wall stays (it reaches below the base).
+    ``constant-displacement``: the fault's wall elements slide along the trace at v, like a mylar
+    sheet pulled down the fault (the trace continues above the top and below the base); the base
+    and the right wall move with the lowermost segment, ``v (cos δ, −sin δ)``.
+    """
+
+    def build(self, W, H):
+        p = self.p
+        v = self.d.boundary_velocity_m_per_s
+        travel = v * max(p.total_time - p.equilibration_time, 0.0) + 4 * self.d.max_radius_m
+        if p.fault_file is not None:
+            x, y = read_fault_file(p.fault_file, W, H)
+        else:
+            x, y = listric_trace(p.fault_position * W, H, p.fault_dip)
+        low = np.arctan2(y[-2] - y[-1], x[-1] - x[-2])  # lowermost dip (rad)
+        self.lowermost_dip = float(low)
+        self.trace = Polyline(x, y)
+        heave = p.listric == "constant-heave"
+        self.heave = heave
+        # the wall along the trace, continued below the base along the lowermost dip
+        drop = travel * (np.tan(low) if heave else np.sin(low))
+        ext_x = x[-1] + (drop + 2 * self.rw) / np.tan(low)
+        ext_y = -(drop + 2 * self.rw)
+        top_x, top_y = [x[0]], [self.top]
+        if not heave:  # the sheet feeds in from above
+            top_y = [self.top + travel]
+        sheet = Polyline(np.r_[top_x, x, ext_x], np.r_[top_y, y, ext_y])
+        self.sheet = sheet
+        s = np.arange(0.0, sheet.length, 2 * self.rw)
+        fx, fy = sheet.at(s)
+        self.fault_s0 = s
+        if heave:
+            self.groups.append(WallGroup("fault", fx, fy, False, (-v, 0.0)))
+            base_v = (0.0, -v * np.tan(low))
+            self.base("base", x[-1], W + self.rw, base_v)
+            self.side("right", W + self.rw, bottom=-drop - 2 * self.rw)
+        else:
+            self.fault_groups = []
+            for k in range(s.size):
+                self.groups.append(WallGroup(f"fault_{k}", fx[k:k + 1], fy[k:k + 1], False, (0.0, 0.0)))
+                self.fault_groups.append(len(self.groups) - 1)
+            motion = (v * np.cos(low), -v * np.sin(low))
+            self.base("base", x[-1], W + self.rw, motion)
+            self.side("right", W + self.rw, motion)
+        self._v = v
+
+    def footwall(self, x, y, r) -> np.ndarray:
+        """Free elements to remove: left of the trace, or touching its wall elements."""
+        left = x < self.trace.x_at_height(np.clip(y, 0.0, self.trace.y[0]))
+        near = self.trace.distance(x, y) < r + self.rw
+        return left | near
+
+    def chunk_velocities(self, vx, vy, x, y, rows_of_group, net_displacement_end_m: float, dt_chunk: float) -> None:
+        """Constant displacement: the velocity of each fault element that brings it to its place on the
+        sheet (arc length s0 + net displacement) at the end of the chunk."""
+        if self.heave or dt_chunk <= 0:
+            return
+        ks = np.asarray(self.fault_groups)
+        tx, ty = self.sheet.at(np.clip(self.fault_s0 + net_displacement_end_m, 0.0, self.sheet.length))
+        rows = rows_of_group[ks]
+        vx[ks] = (tx - x[rows]) / dt_chunk
+        vy[ks] = (ty - y[rows]) / dt_chunk

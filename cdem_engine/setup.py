@@ -98,12 +98,13 @@ KEYS: dict[str, Key] = {
     "erosion_base_level": Key(None, float, -1e6, 1e6, doc="after equilibration, elements whose centre rises above "
                               "this height are eroded (none: no erosion)", unit="m"),
     "tall_walls": Key(False, bool, doc="lateral walls twice the assembly's height (for contraction)"),
+    "listric": Key("none", str, choices=("none", "constant-heave", "constant-displacement"),
+                   doc="a non-planar (listric, or fault_file) normal fault and its kinematics"),
+    "fault_file": Key(None, str, doc="vertices x y (m) of an irregular fault, top down (with listric kinematics)"),
     # BRIEF §3b keys of processes this version does not provide: accepted only at their off value
-    "listric": Key("none", str, choices=("none",), doc="non-planar faults: not in this version"),
-    "fault_file": Key(None, str, choices=(None,), doc="irregular faults: not in this version"),
     "sedimentation": Key(False, bool, doc="not in this version"),
 }
-_UNSUPPORTED = {"listric", "fault_file", "sedimentation"}
+_UNSUPPORTED = {"sedimentation"}
 
 _LINE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*?)\s*$")
 
@@ -279,6 +280,12 @@ def _check_consistency(p: dict) -> None:
             raise CdemInputError("layered_friction needs friction > 0 for the other layers")
     if p["weak_interval"] != "none" and p["weak_portion"] <= 0:
         raise CdemInputError(f"weak_interval = {p['weak_interval']} needs weak_portion > 0 %")
+    if p["listric"] != "none" and p["boundary"] != "normal-fault":
+        raise CdemInputError(f"listric = {p['listric']}: a listric or irregular fault is a normal fault; set "
+                             "boundary = normal-fault (inversion_at reverses it)")
+    if p["fault_file"] is not None and p["listric"] == "none":
+        raise CdemInputError(f"fault_file = {p['fault_file']}: give the kinematics with listric = constant-heave "
+                             "or constant-displacement")
     if p["inversion_at"] is not None and p["boundary"] not in ("normal-fault", "reverse-fault"):
         raise CdemInputError(f"inversion_at = {p['inversion_at']}: inversion applies to normal-fault and "
                              f"reverse-fault boundaries, not {p['boundary']}")
@@ -375,6 +382,10 @@ SCENARIOS: dict[str, tuple[str, dict]] = {
                        {"width": 15.0, "height": 3.0, "half_radii": True, "boundary": "detachment",
                         "weak_interval": "lower", "weak_portion": 50.0, "weak_strength": 20.0, "weak_density": 80.0,
                         "total_time": 8000.0, "equilibration_time": 1600.0, "display_interval": 25.0}),
+    "listric": ("listric normal fault (lowermost dip 30 degrees, 90 at the top), constant heave, 15 x 5 units",
+                {"width": 15.0, "height": 5.0, "listric": "constant-heave", "fault_dip": 30.0,
+                 "fault_position": 0.2, "friction": 0.3, "wall_friction": 0.0, "wall_cohesion": 0.0,
+                 "total_time": 10000.0, "equilibration_time": 1600.0, "display_interval": 100.0}),
     "fold-thrust-belt": ("fold-and-thrust belt: 25 x 2.5 units shortened by the right wall over a detachment "
                          "(paper: 7.5 km shortening 21,290 s after equilibration)",
                          {"width": 25.0, "height": 2.5, "half_radii": True, "boundary": "detachment",

@@ -59,7 +59,8 @@ class Simulation:
         self.boundary = make_boundary(params, self.d)
         self.biaxial = isinstance(self.boundary, Biaxial)
         self.stress = params.calculate_stress or self.biaxial
-        self.updates = self.biaxial or params.overburden_pressure > 0 or params.erosion_base_level is not None
+        self.updates = (self.biaxial or params.overburden_pressure > 0 or params.erosion_base_level is not None
+                        or hasattr(self.boundary, "chunk_velocities"))
         self._steps_layout()
 
     # -- schedule ----------------------------------------------------------------------------
@@ -111,6 +112,9 @@ class Simulation:
         os.makedirs(self.folder, exist_ok=True)
         x, y, r, source = packed_assembly(d.width_m, d.height_m, d.radii_m, p.seed, p.assembly_file)
         self.assembly_source = source
+        if hasattr(self.boundary, "footwall"):  # a sculpted fault: its footwall is not modelled
+            keep = ~self.boundary.footwall(x, y, r)
+            x, y, r = x[keep], y[keep], r[keep]
         layer = layers_of(y, d.height_m)
         n_free = x.size
         gx, gy, gid = [], [], []
@@ -343,6 +347,7 @@ class Simulation:
             "base_friction": p.base_friction if p.base_friction is not None else p.wall_friction,
             "base_cohesion": p.base_cohesion if p.base_cohesion is not None else p.wall_cohesion,
             "boundary": p.boundary, "fault_dip": p.fault_dip, "fault_position": p.fault_position,
+            "listric": p.listric, "fault_file": p.fault_file,
             "inversion_at": p.inversion_at, "confining_pressure": p.confining_pressure,
             "calculate_stress": self.stress, "wall_groups": ", ".join(self.group_names),
             "verlet_skin_m": self.margin, "assembly_source": self.assembly_source,
@@ -433,6 +438,11 @@ class Simulation:
     def advance(self, nsteps: int, stress_at_end: bool) -> None:
         d = self.d
         vx, vy = self.group_velocities(self.step)
+        if hasattr(self.boundary, "chunk_velocities") and self.step >= d.steps_equilibration:
+            rows = np.zeros(len(self.group_names), np.int64)
+            rows[self.group[self.wall]] = np.flatnonzero(self.wall)  # single-element groups: their row
+            self.boundary.chunk_velocities(vx, vy, self.x, self.y, rows, self.displacement_at(self.step + nsteps),
+                                           nsteps * d.dt_s)
         done, mid = 0, False
         while done < nsteps:
             k, most = kernels.run_steps(nsteps - done, mid, self._elements(), self._contacts(), self._material(),
