@@ -101,10 +101,13 @@ KEYS: dict[str, Key] = {
     "listric": Key("none", str, choices=("none", "constant-heave", "constant-displacement"),
                    doc="a non-planar (listric, or fault_file) normal fault and its kinematics"),
     "fault_file": Key(None, str, doc="vertices x y (m) of an irregular fault, top down (with listric kinematics)"),
-    # BRIEF §3b keys of processes this version does not provide: accepted only at their off value
-    "sedimentation": Key(False, bool, doc="not in this version"),
+    "sedimentation": Key(False, bool, doc="syn-tectonic sedimentation every 30 display intervals of displacement"),
+    "sea_level_rise": Key("static", str, choices=("static", "low", "mid", "high"),
+                          doc="sea level rise: 0, 0.25, 0.5 or 0.75 times the boundary displacement"),
+    "lower_growth_layers": Key(10, int, 0, 1000, doc="growth layers in the lower sequence (drawn in blue; the "
+                               "upper ones green)"),
 }
-_UNSUPPORTED = {"sedimentation"}
+_UNSUPPORTED: set[str] = set()
 
 _LINE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*?)\s*$")
 
@@ -155,6 +158,8 @@ class Parameters:
     listric: str
     fault_file: str | None
     sedimentation: bool
+    sea_level_rise: str
+    lower_growth_layers: int
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -386,6 +391,19 @@ SCENARIOS: dict[str, tuple[str, dict]] = {
                 {"width": 15.0, "height": 5.0, "listric": "constant-heave", "fault_dip": 30.0,
                  "fault_position": 0.2, "friction": 0.3, "wall_friction": 0.0, "wall_cohesion": 0.0,
                  "total_time": 10000.0, "equilibration_time": 1600.0, "display_interval": 100.0}),
+    "irregular-fault": ("irregular normal fault from a file of vertices (fault_file: x y in metres, top down), "
+                        "constant displacement, 15 x 5 units",
+                        {"width": 15.0, "height": 5.0, "listric": "constant-displacement", "fault_dip": 30.0,
+                         "fault_position": 0.2, "friction": 0.3, "wall_friction": 0.3, "total_time": 10000.0,
+                         "equilibration_time": 1600.0, "display_interval": 100.0}),
+    "growth-normal-fault": ("60-degree normal fault with syn-tectonic sedimentation, sea level static",
+                            {"fault_dip": 60.0, "sedimentation": True, "sea_level_rise": "static",
+                             "total_time": 8000.0, "equilibration_time": 1600.0, "display_interval": 20.0}),
+    "growth-fold-thrust-belt": ("fold-and-thrust belt with sedimentation, low sea-level rise, 25 x 2.5 units, "
+                                "half radii", {"width": 25.0, "height": 2.5, "half_radii": True,
+                                               "boundary": "detachment", "sedimentation": True,
+                                               "sea_level_rise": "low", "total_time": 22890.0,
+                                               "equilibration_time": 1600.0, "display_interval": 25.0}),
     "fold-thrust-belt": ("fold-and-thrust belt: 25 x 2.5 units shortened by the right wall over a detachment "
                          "(paper: 7.5 km shortening 21,290 s after equilibration)",
                          {"width": 25.0, "height": 2.5, "half_radii": True, "boundary": "detachment",

@@ -46,6 +46,9 @@ BIAXIAL_TABLE = "biaxial.csv"
 ASSEMBLY_FILE = "assembly.txt"
 K_START = 16
 UPDATE_CHUNK = 50  # steps between updates of surface/edge forces and erosion
+SEDIMENT_INCREMENTS = 30  # sediment interval = display interval x 30 (BRIEF §3)
+SETTLING_FRACTION = 0.2  # settling time = equilibration time x 0.2
+SEA_LEVEL_FACTORS = {"static": 0.0, "low": 0.25, "mid": 0.5, "high": 0.75}
 LAYERED_FRICTION_LAYERS = (5, 6, 7, 8, 13, 14, 15, 16, 21, 22, 23, 24)
 
 
@@ -79,28 +82,59 @@ class Simulation:
         if self.increments_after == 0:
             raise CdemInputError(f"display_interval = {p.display_interval} is longer than the deformation phase "
                                  f"({p.total_time - p.equilibration_time:g} s): no increment would be written")
-        self.steps_run = E + self.increments_after * self.steps_per_increment
-        self.inversion_step = None
+        self.deform_total = self.increments_after * self.steps_per_increment
+        self.inversion_deform = None
+        self.inversion_step = None  # absolute, for a run without settling pauses
         if p.inversion_at is not None:
-            self.inversion_step = E + int(round(p.inversion_at * (self.steps_run - E)))
+            self.inversion_deform = int(round(p.inversion_at * self.deform_total))
+            self.inversion_step = E + self.inversion_deform
+        self.paused = 0  # settling steps so far (boundaries at rest)
+        self.sed_events = 0
+        self.sea_level0 = None
+        self.sed_every = self.settle_steps = self.sed_events_total = 0
+        if p.sedimentation:
+            if self.biaxial or p.boundary == "repose-collapse":
+                raise CdemInputError(f"sedimentation = true: syn-tectonic sedimentation needs a moving boundary, "
+                                     f"not boundary = {p.boundary}")
+            self.sed_every = SEDIMENT_INCREMENTS * self.steps_per_increment
+            self.settle_steps = int(round(SETTLING_FRACTION * p.equilibration_time / d.dt_s))
+            between = self.sed_every * d.dt_s
+            if self.settle_steps * d.dt_s > between:
+                raise CdemInputError(
+                    f"sedimentation: the settling time ({SETTLING_FRACTION:g} x equilibration_time = "
+                    f"{SETTLING_FRACTION * p.equilibration_time:g} s) exceeds the time between sedimentation events "
+                    f"({SEDIMENT_INCREMENTS} x display_interval of boundary displacement = {between:.0f} s): set a "
+                    "larger display_interval or a shorter equilibration_time")
+            self.sed_events_total = self.deform_total // self.sed_every
+        self.steps_run = E + self.deform_total + self.sed_events_total * self.settle_steps
 
-    def increment_step(self, number: int) -> int:
-        E = self.d.steps_equilibration
-        return 0 if number == 0 else E + (number - 1) * self.steps_per_increment
+    def deform_steps(self, step: int | None = None) -> int:
+        """Steps of boundary motion up to ``step`` (default now): settling pauses do not count."""
+        step = self.step if step is None else step
+        return max(step - self.d.steps_equilibration - self.paused, 0)
 
-    def displacement_at(self, step: int) -> float:
-        """Net boundary displacement (m), axial strain (biaxial) or 0 (repose) at ``step``."""
-        E = self.d.steps_equilibration
-        if step <= E:
+    def displacement_of(self, deform: int) -> float:
+        """Net boundary displacement (m), axial strain (biaxial) or 0 (repose) after ``deform`` steps."""
+        if deform <= 0:
             return 0.0
         dt, v = self.d.dt_s, self.d.boundary_velocity_m_per_s
         if self.biaxial:
-            return v * dt * (step - E) / self.sample_height0
+            return v * dt * deform / self.sample_height0
         rate = self.boundary.displacement_rate()
-        if self.inversion_step is not None and step > self.inversion_step:
-            forward = self.inversion_step - E
-            return rate * dt * (forward - (step - self.inversion_step))
-        return rate * dt * (step - E)
+        if self.inversion_deform is not None and deform > self.inversion_deform:
+            return rate * dt * (self.inversion_deform - (deform - self.inversion_deform))
+        return rate * dt * deform
+
+    def displacement_at(self, step: int) -> float:
+        """Net boundary displacement at absolute ``step`` (counting the pauses so far)."""
+        return self.displacement_of(self.deform_steps(step))
+
+    def sea_level(self, step: int | None = None) -> float:
+        """Sea level (m): the top after equilibration + (step − E) |u̇| × factor (BRIEF §3)."""
+        step = self.step if step is None else step
+        u_dot = self.d.boundary_velocity_m_per_s * self.d.dt_s
+        return self.sea_level0 + max(step - self.d.steps_equilibration, 0) * u_dot * SEA_LEVEL_FACTORS[
+            self.p.sea_level_rise]
 
     # -- initialisation ----------------------------------------------------------------------
     def initialise(self, write: bool = True) -> None:
@@ -251,14 +285,16 @@ class Simulation:
                                self.sxx, self.syy, self.sxy, stress)
 
     # -- phases ------------------------------------------------------------------------------
-    def group_velocities(self, step: int):
+    def group_velocities(self, rest: bool = False):
+        """Wall group velocities now: at rest during equilibration and settling; reversed after inversion."""
         n = len(self.boundary.groups)
         vx, vy = np.zeros(n), np.zeros(n)
-        E = self.d.steps_equilibration
-        if step >= E:
-            sign = -1.0 if self.inversion_step is not None and step >= self.inversion_step else 1.0
-            for k, g in enumerate(self.boundary.groups):
-                vx[k], vy[k] = sign * g.velocity[0], sign * g.velocity[1]
+        if rest or self.step < self.d.steps_equilibration:
+            return vx, vy
+        deform = self.deform_steps()
+        sign = -1.0 if self.inversion_deform is not None and deform >= self.inversion_deform else 1.0
+        for k, g in enumerate(self.boundary.groups):
+            vx[k], vy[k] = sign * g.velocity[0], sign * g.velocity[1]
         return vx, vy
 
     def end_of_equilibration(self) -> None:
@@ -285,6 +321,8 @@ class Simulation:
                 self.flags[touching] |= kernels.FLAG_COHESION
         if self.biaxial:
             self.sample_height0 = self.sample_height()
+        live = free & self.active
+        self.sea_level0 = float(np.max(self.y[live] + self.radius[live]))
         self._rebuild()
 
     def sample_height(self) -> float:
@@ -340,8 +378,8 @@ class Simulation:
             "boundary_displacement_per_step_m": d.boundary_velocity_m_per_s * d.dt_s,
             "display_interval": p.display_interval, "increments": int(self.increments_after + 2),
             "equilibration_increment": 1,
-            "boundary_displacement_total_m": self.displacement_at(self.steps_run) if not self.biaxial else None,
-            "axial_strain_total": self.displacement_at(self.steps_run) if self.biaxial else None,
+            "boundary_displacement_total_m": self.displacement_of(self.deform_total) if not self.biaxial else None,
+            "axial_strain_total": self.displacement_of(self.deform_total) if self.biaxial else None,
             "material": p.material, "friction": p.friction, "cohesion": p.cohesion, "first_slip": p.first_slip,
             "breaking_strain": p.breaking_strain, "wall_friction": p.wall_friction, "wall_cohesion": p.wall_cohesion,
             "base_friction": p.base_friction if p.base_friction is not None else p.wall_friction,
@@ -358,7 +396,12 @@ class Simulation:
             "weak_density": p.weak_density if p.weak_interval != "none" else None,
             "weak_elements": int(self.weak.sum()), "layered_friction": p.layered_friction,
             "overburden_pressure": p.overburden_pressure, "erosion_base_level": p.erosion_base_level,
-            "tall_walls": p.tall_walls, "sedimentation": False, "growth_layers": 0,
+            "tall_walls": p.tall_walls, "sedimentation": p.sedimentation,
+            "sea_level_rise": p.sea_level_rise if p.sedimentation else None,
+            "sediment_interval_m": SEDIMENT_INCREMENTS * p.display_interval if p.sedimentation else None,
+            "settling_time_s": self.settle_steps * d.dt_s if p.sedimentation else None,
+            "settling_steps": self.settle_steps, "lower_growth_layers": p.lower_growth_layers,
+            "growth_layers": int(self.sed_events_total),
         }
 
     def write_start_files(self) -> None:
@@ -401,13 +444,15 @@ class Simulation:
         writers.atomic_write(path, "".join(keep) + row)
 
     STATE = ("x", "y", "vx", "vy", "fx", "fy", "ex", "ey", "radius", "active", "x_ref", "y_ref", "sxx", "syy",
-             "sxy", "nb", "nbn", "xs", "flags")
+             "sxy", "nb", "nbn", "xs", "flags", "layer", "wall", "group", "inv_mass", "mu_scale", "strength_scale",
+             "weak")
 
     def save_checkpoint(self) -> None:
         fd, tmp = tempfile.mkstemp(prefix=".checkpoint.", suffix=".npz", dir=self.folder)
         os.close(fd)
-        meta = np.array([self.step, self.number, self.K], np.int64)
+        meta = np.array([self.step, self.number, self.K, self.paused, self.sed_events], np.int64)
         np.savez(tmp, meta=meta, sample_height0=self.sample_height0, runtime=format_runtime(self.p, "checkpoint"),
+                 sea_level0=np.nan if self.sea_level0 is None else self.sea_level0,
                  **{k: getattr(self, k) for k in self.STATE})
         os.replace(tmp, os.path.join(self.folder, CHECKPOINT))
 
@@ -419,26 +464,20 @@ class Simulation:
             if str(ck["runtime"]) != format_runtime(self.p, "checkpoint"):
                 raise CdemInputError("the runtime differs from the one the checkpoint was made with; resume with "
                                      "the same runtime file and --set values", path)
-            self.step, self.number, K = (int(v) for v in ck["meta"])
-            if K != self.K:
-                self._grow(K)
+            self.step, self.number, self.K, self.paused, self.sed_events = (int(v) for v in ck["meta"])
             for k in self.STATE:
-                getattr(self, k)[...] = ck[k]
+                setattr(self, k, np.array(ck[k]))
             self.sample_height0 = float(ck["sample_height0"])
+            sea = float(ck["sea_level0"])
+            self.sea_level0 = None if np.isnan(sea) else sea
+        self.nb2, self.nbn2 = np.full_like(self.nb, -1), np.zeros_like(self.nbn)
+        self.xs2, self.flags2 = np.zeros_like(self.xs), np.zeros_like(self.flags)
 
     # -- the loop ----------------------------------------------------------------------------
-    def events(self) -> list[int]:
-        E = self.d.steps_equilibration
-        out = {self.increment_step(k) for k in range(1, self.increments_after + 2)}
-        out.add(E)
-        if self.inversion_step is not None:
-            out.add(self.inversion_step)
-        return sorted(s for s in out if s > 0)
-
-    def advance(self, nsteps: int, stress_at_end: bool) -> None:
+    def advance(self, nsteps: int, stress_at_end: bool, rest: bool = False) -> None:
         d = self.d
-        vx, vy = self.group_velocities(self.step)
-        if hasattr(self.boundary, "chunk_velocities") and self.step >= d.steps_equilibration:
+        vx, vy = self.group_velocities(rest)
+        if hasattr(self.boundary, "chunk_velocities") and self.step >= d.steps_equilibration and not rest:
             rows = np.zeros(len(self.group_names), np.int64)
             rows[self.group[self.wall]] = np.flatnonzero(self.wall)  # single-element groups: their row
             self.boundary.chunk_velocities(vx, vy, self.x, self.y, rows, self.displacement_at(self.step + nsteps),
@@ -456,6 +495,8 @@ class Simulation:
             else:
                 mid = False
         self.step += nsteps
+        if rest:
+            self.paused += nsteps
 
     def run(self, resume: bool = False, progress: bool | None = None, on_increment=None) -> str:
         """Initialise (or resume) and run to the end; returns the folder."""
@@ -474,30 +515,131 @@ class Simulation:
         writers.write_complete(self.folder, f"run complete: {self.number + 1} increments, step {self.step}")
         return self.folder
 
+    def _run_to(self, target: int, bar, rest: bool = False, stress_at_target: bool = False) -> None:
+        """Advance to absolute step ``target`` in chunks (updates of external forces between them)."""
+        while self.step < target:
+            chunk = target - self.step
+            if self.updates:
+                chunk = min(chunk, UPDATE_CHUNK - self.step % UPDATE_CHUNK)
+                self.update_external(self.step)
+            self.advance(chunk, stress_at_end=stress_at_target and self.step + chunk == target, rest=rest)
+            bar.update(chunk)
+            bar.set_postfix_str(f"t={self.step * self.d.dt_s:.0f} s, disp={self.displacement_at(self.step):.4g}")
+
     def _loop(self, progress, on_increment) -> None:
         show = sys.stderr.isatty() if progress is None else progress
         E = self.d.steps_equilibration
-        events = [s for s in self.events() if s > self.step]
+        S = self.steps_per_increment
         t0 = _time.perf_counter()
+
+        def write():
+            self.number += 1
+            path = self.write_increment()
+            if on_increment is not None:
+                on_increment(path)
+
         with tqdm(total=self.steps_run, initial=self.step, unit="step", disable=not show, dynamic_ncols=True,
                   desc="cdem-engine") as bar:
-            for target in events:
-                while self.step < target:
-                    chunk = target - self.step
-                    if self.updates:
-                        chunk = min(chunk, UPDATE_CHUNK - self.step % UPDATE_CHUNK)
-                        self.update_external(self.step)
-                    self.advance(chunk, stress_at_end=self.stress and self.step + chunk == target)
-                    bar.update(chunk)
-                    bar.set_postfix_str(f"t={self.step * self.d.dt_s:.0f} s, disp={self.displacement_at(self.step):.4g}")
-                if self.step == E:
-                    self.end_of_equilibration()
-                if target in self.increment_steps():
-                    self.number += 1
-                    path = self.write_increment()
-                    if on_increment is not None:
-                        on_increment(path)
+            if self.number == 0:  # equilibration, then increment 1
+                self._run_to(E, bar, stress_at_target=self.stress)
+                self.end_of_equilibration()
+                write()
+            while True:
+                done = self.deform_steps()
+                if self.p.sedimentation and done > 0 and done % self.sed_every == 0 and \
+                        self.sed_events < done // self.sed_every:
+                    self.deposit()
+                    self._run_to(self.step + self.settle_steps, bar, rest=True)
+                    self.sed_events += 1
+                if done >= self.deform_total:
+                    break
+                target = (done // S + 1) * S
+                if self.inversion_deform is not None and done < self.inversion_deform < target:
+                    target = self.inversion_deform
+                self._run_to(self.step + (target - done), bar, stress_at_target=self.stress and target % S == 0)
+                if target % S == 0:
+                    write()
         self.wall_time_s = _time.perf_counter() - t0
 
-    def increment_steps(self) -> set[int]:
-        return {self.increment_step(k) for k in range(1, self.increments_after + 2)}
+    # -- syn-tectonic sedimentation ------------------------------------------------------------
+    def deposit(self) -> int:
+        """Fill the space between the surface and sea level with new elements (one growth layer).
+
+        New elements come from a dense packing of the region, kept where they lie wholly below sea
+        level, above the local surface and clear of every existing element and wall; they are
+        appended as rows with layer 24 + event number. Returns how many were added.
+        """
+        from scipy.spatial import cKDTree
+
+        from cdem_engine.assembly import relaxed_packing
+        from cdem_engine.boundaries import surface_elements
+
+        sea = self.sea_level()
+        free = ~self.wall & self.active
+        walls = self.wall & self.active
+        column = 2 * self.d.max_radius_m
+        top = surface_elements(self.x, self.y, self.radius, free, column)
+        surf_x = self.x[top]
+        surf_y = self.y[top] + self.radius[top]
+        order = np.argsort(surf_x)
+        surf_x, surf_y = surf_x[order], surf_y[order]
+        x0 = float(self.x[free].min() - self.radius[free].max())
+        x1 = float(self.x[free].max() + self.radius[free].max())
+        y0 = float(surf_y.min()) - column
+        if sea <= y0 + self.d.radii_m[0] * 2:
+            return 0
+        rng = np.random.default_rng([self.p.seed, 1 + self.sed_events])
+        nx, ny, nr = relaxed_packing(x1 - x0, sea - y0, self.d.radii_m, 0.8, rng, iterations=600)
+        nx, ny = nx + x0, ny + y0
+        keep = (ny + nr <= sea) & (ny - nr >= np.interp(nx, surf_x, surf_y))
+        nx, ny, nr = nx[keep], ny[keep], nr[keep]
+        if nx.size:
+            existing = self.active
+            tree = cKDTree(np.column_stack([self.x[existing], self.y[existing]]))
+            er = self.radius[existing]
+            reach = nr + er.max()
+            clear = np.ones(nx.size, bool)
+            for k, near in enumerate(tree.query_ball_point(np.column_stack([nx, ny]), reach)):
+                if near and np.any(np.hypot(self.x[existing][near] - nx[k], self.y[existing][near] - ny[k])
+                                   < nr[k] + er[near]):
+                    clear[k] = False
+            nx, ny, nr = nx[clear], ny[clear], nr[clear]
+        if nx.size > 1:  # the relaxed packing leaves small overlaps: drop one element of each such pair
+            pairs = cKDTree(np.column_stack([nx, ny])).query_pairs(2 * self.d.max_radius_m, output_type="ndarray")
+            dropped = np.zeros(nx.size, bool)
+            for i, j in pairs[np.argsort(pairs[:, 1], kind="stable")]:
+                if not dropped[i] and not dropped[j] and np.hypot(nx[i] - nx[j], ny[i] - ny[j]) < nr[i] + nr[j]:
+                    dropped[j] = True
+            nx, ny, nr = nx[~dropped], ny[~dropped], nr[~dropped]
+        if nx.size == 0:
+            return 0
+        self.append_elements(nx, ny, nr, 24 + self.sed_events + 1)
+        self.last_deposit = (self.x.size - nx.size, self.x.size, sea)
+        return int(nx.size)
+
+    def append_elements(self, x, y, r, layer: int) -> None:
+        """Append free elements as new rows (identity: rows are never reordered or removed)."""
+        n_new = x.size
+        p = self.p
+        z = np.zeros(n_new)
+        self.x = np.concatenate([self.x, x])
+        self.y = np.concatenate([self.y, y])
+        self.radius = np.concatenate([self.radius, r])
+        self.layer = np.concatenate([self.layer, np.full(n_new, layer, np.int64)])
+        self.wall = np.concatenate([self.wall, np.zeros(n_new, bool)])
+        self.group = np.concatenate([self.group, np.full(n_new, -1, np.int32)])
+        self.inv_mass = np.concatenate([self.inv_mass, 1.0 / (p.density * math.pi * r ** 2)])
+        self.active = np.concatenate([self.active, np.ones(n_new, bool)])
+        self.weak = np.concatenate([self.weak, np.zeros(n_new, bool)])
+        for name in ("vx", "vy", "fx", "fy", "ex", "ey", "sxx", "syy", "sxy"):
+            setattr(self, name, np.concatenate([getattr(self, name), z]))
+        for name in ("mu_scale", "strength_scale"):
+            setattr(self, name, np.concatenate([getattr(self, name), np.ones(n_new)]))
+        self.x_ref = self.x.copy()
+        self.y_ref = self.y.copy()
+        old = (self.nb, self.nbn, self.xs, self.flags)
+        self._alloc_contacts(self.K)
+        m = old[1].size
+        self.nb[:m], self.nbn[:m], self.xs[:m], self.flags[:m] = old
+        self._rebuild()
+        self._forces_now()

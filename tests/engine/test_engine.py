@@ -69,7 +69,7 @@ def test_paper_runtimes_give_the_paper_displacements():
     ("width = 3\nwidth = 4\n", "set twice"),
     ("boundary = rift\n", "expected one of"),
     ("total_time = 10\nequilibration_time = 20\n", "must be shorter"),
-    ("sedimentation = true\n", "not in this version"),
+    ("listric = ramp\n", "expected one of"),
     ("this is not a key value line\n", "expected 'key = value'"),
     ("boundary = biaxial\n", "without gravity"),
 ])
@@ -169,7 +169,7 @@ def test_run_folder_contents(normal_fault_run):
     assert first[:3] == ["#", "increment", "3"] and int(first[-1]) == len(run[3])
     for k in range(2, len(run)):
         assert run[k].displacement == pytest.approx((k - 1) * 2.0, rel=2e-3)  # display interval 2 m
-        assert run[k].step == sim.increment_step(k)
+        assert run[k].step == sim.d.steps_equilibration + (k - 1) * sim.steps_per_increment
     assert (run[-1].layer[run[-1].is_wall] == 0).all() and set(run[-1].layer[~run[-1].is_wall]) <= set(range(1, 25))
 
 

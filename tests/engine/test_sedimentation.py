@@ -1,0 +1,114 @@
+"""Syn-tectonic sedimentation: deposits, sea level, growth layers, identity, refusal, resume."""
+
+from __future__ import annotations
+
+import filecmp
+import os
+
+import numpy as np
+import pytest
+
+import cdem_post
+from cdem_engine.setup import read_runtime
+from cdem_engine.simulation import Simulation
+from cdem_post.errors import CdemInputError
+
+GROWTH = ["width=3", "height=1.5", "unit_scaling=100", "total_time=320", "equilibration_time=15",
+          "display_interval=1", "sedimentation=true", "fault_dip=60", "fault_position=0.4"]
+
+
+def test_refuses_when_settling_outlasts_the_interval():
+    with pytest.raises(CdemInputError, match="settling time .* exceeds the time between sedimentation events"):
+        Simulation(read_runtime(None, GROWTH[:-3] + ["sedimentation=true", "display_interval=0.05",
+                                                     "equilibration_time=40", "total_time=90"]), "unused")
+
+
+@pytest.mark.parametrize("rise", ["static", "mid"])
+def test_deposit_fills_below_sea_level_without_overlap(tmp_path, rise):
+    sim = Simulation(read_runtime(None, GROWTH + [f"sea_level_rise={rise}"]), tmp_path / rise)
+    sim.initialise()
+    sim._run_to(sim.d.steps_equilibration, _NoBar())
+    sim.end_of_equilibration()
+    sim._run_to(sim.step + sim.sed_every, _NoBar())  # 30 display intervals of faulting
+    factor = {"static": 0.0, "mid": 0.5}[rise]
+    expect = sim.sea_level0 + (sim.step - sim.d.steps_equilibration) * sim.d.boundary_velocity_m_per_s * sim.d.dt_s * factor
+    assert sim.sea_level() == pytest.approx(expect)
+    n_before = sim.x.size
+    added = sim.deposit()
+    assert added > 2 and sim.x.size == n_before + added
+    new = np.arange(n_before, sim.x.size)
+    assert (sim.layer[new] == 25).all() and not sim.wall[new].any()
+    assert (sim.y[new] + sim.radius[new] <= sim.sea_level() + 1e-9).all()
+    # no new element overlaps any other element or wall
+    act = np.flatnonzero(sim.active)
+    for k in new:
+        d = np.hypot(sim.x[act] - sim.x[k], sim.y[act] - sim.y[k])
+        others = act != k
+        assert (d[others] >= sim.radius[act][others] + sim.radius[k] - 1e-9).all()
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def set_postfix_str(self, s):
+        pass
+
+
+@pytest.fixture(scope="module")
+def growth_run(tmp_path_factory):
+    os.environ.setdefault("CDEM_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "assembly-cache"))
+    folder = tmp_path_factory.mktemp("growth") / "run"
+    sim = Simulation(read_runtime(None, GROWTH + ["sea_level_rise=low"]), folder)
+    sim.run(progress=False)
+    return sim, folder
+
+
+def test_growth_layers_are_appended_and_numbered_above_24(growth_run):
+    sim, folder = growth_run
+    run = cdem_post.open(folder, use_store=False)
+    assert sim.sed_events == sim.sed_events_total == 2
+    rows = [len(inc) for inc in run]
+    assert rows == sorted(rows) and rows[-1] > rows[0]  # only ever appended
+    last = run[-1]
+    n0 = rows[0]
+    assert set(np.unique(last.layer[n0:])) == {25, 26}
+    assert (last.layer[:n0] <= 24).all()
+    # rows keep their identity: the first rows carry on from increment to increment
+    for k in range(1, len(run)):
+        a, b = run[k - 1], run[k]
+        assert np.array_equal(a.layer, b.layer[: len(a)])
+    params = run.parameters
+    assert params["sediment_interval_m"] == pytest.approx(30 * 1.0) and params["growth_layers"] == 2
+    # the displacement carries on across the settling pauses
+    assert run[-1].displacement == pytest.approx(sim.displacement_of(sim.deform_total))
+    assert sim.steps_run == sim.step == sim.d.steps_equilibration + sim.deform_total + 2 * sim.settle_steps
+
+
+def test_growth_run_imports_with_identity(growth_run, tmp_path):
+    _, folder = growth_run
+    res = cdem_post.import_run(folder, store=tmp_path / "s.cdemstore", progress=False)
+    run = res.run
+    run.check_pair(1, len(run) - 1)
+    from cdem_post.analysis import displacement
+
+    d = displacement(run, -1, "total")
+    n_ref = len(run[1])
+    assert d["ux_m"].iloc[n_ref:].isna().all() and d["ux_m"].iloc[:n_ref].notna().any()
+
+
+def test_growth_run_resumes_identically(growth_run, tmp_path):
+    sim_full, full = growth_run
+    folder = tmp_path / "killed"
+    sim = Simulation(read_runtime(None, GROWTH + ["sea_level_rise=low"]), folder)
+
+    def kill(path):
+        if path.endswith("modelresults40.txt"):  # after the first deposit
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(progress=False, on_increment=kill)
+    Simulation(read_runtime(None, GROWTH + ["sea_level_rise=low"]), folder).run(resume=True, progress=False)
+    names = sorted(f for f in os.listdir(full) if f.startswith("modelresults"))
+    for name in names:
+        assert filecmp.cmp(full / name, folder / name, shallow=False), name
