@@ -412,10 +412,16 @@ SCENARIOS: dict[str, tuple[str, dict]] = {
 }
 
 
+#: the bundled example trace of the irregular-fault scenario
+EXAMPLE_FAULT_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "irregular_fault.txt")
+
+
 def scenario_parameters(name: str) -> Parameters:
     if name not in SCENARIOS:
         raise CdemInputError(f"unknown scenario {name!r}; this engine provides: {', '.join(SCENARIOS)}")
     base = {k: spec.default for k, spec in KEYS.items()}
     base.update(SCENARIOS[name][1])
+    if name == "irregular-fault":
+        base["fault_file"] = EXAMPLE_FAULT_FILE
     _check_consistency(base)
     return Parameters(**base)

@@ -87,8 +87,13 @@ def test_cli_errors_exit_2(tmp_path, capsys):
 
 
 def test_init_prints_a_runtime_that_reads_back(tmp_path, capsys):
-    for name in ("default", "normal-fault", "biaxial", "repose-collapse", "detachment", "caldera", "flexural-slip",
-                 "weak-substrate", "fold-thrust-belt"):
+    from cdem_engine.setup import SCENARIOS
+
+    brief_names = {"default", "normal-fault", "reverse-fault", "caldera", "piston", "detachment", "repose-collapse",
+                   "biaxial", "listric", "irregular-fault", "flexural-slip", "weak-substrate", "growth-normal-fault",
+                   "fold-thrust-belt", "growth-fold-thrust-belt"}
+    assert brief_names <= set(SCENARIOS)  # every set-up of BRIEF §3b
+    for name in sorted(SCENARIOS):
         assert engine_main(["init", "--scenario", name]) == 0
         text = capsys.readouterr().out
         path = tmp_path / f"{name}.txt"
