@@ -128,9 +128,9 @@ def cmd_run(args) -> int:
         print(os.path.abspath(args.out))
         return 0
     sim.run(resume=args.resume, progress=False if args.no_progress else None)
-    steps = sim.steps_run - (0 if not args.resume else 0)
-    print(f"{sim.number + 1} increments, {steps} steps, {sim.x.size} elements; {sim.wall_time_s:.1f} s of wall time "
-          f"({sim.x.size * (sim.steps_run) / max(sim.wall_time_s, 1e-9) / 1e6:.2f} M element-steps/s)", file=sys.stderr)
+    rate = sim.x.size * (sim.steps_run - sim.start_step) / max(sim.wall_time_s, 1e-9)
+    print(f"{sim.number + 1} increments, {sim.steps_run} steps, {sim.x.size} elements; {sim.wall_time_s:.1f} s of "
+          f"wall time ({rate / 1e6:.2f} M element-steps/s)", file=sys.stderr)
     print(os.path.abspath(args.out))
     return 0
 

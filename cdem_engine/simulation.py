@@ -530,6 +530,7 @@ class Simulation:
         show = sys.stderr.isatty() if progress is None else progress
         E = self.d.steps_equilibration
         S = self.steps_per_increment
+        self.start_step = self.step
         t0 = _time.perf_counter()
 
         def write():

@@ -208,6 +208,14 @@ def make_client(scheduler: str | None, workers: int | None, threads_per_run: int
     return Client(cluster)
 
 
+def close_client(client) -> None:
+    """Close a client made by :func:`make_client`, and its LocalCluster if it has one."""
+    cluster = getattr(client, "cluster", None)
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
 def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int | None = None,
               threads_per_run: int = 1, progress: bool | None = None, client=None, task=run_one) -> pd.DataFrame:
     """Run every variant not yet done; returns the sweep table (also in ``out_dir/sweep.csv``)."""
@@ -264,10 +272,7 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
         raise
     finally:
         if own:
-            cluster = getattr(client, "cluster", None)
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            close_client(client)
     return pd.read_csv(os.path.join(out_dir, SWEEP_TABLE), keep_default_na=False)
 
 

@@ -103,10 +103,10 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
             jobs.append((r, None))
         else:
             jobs += [(r, i) for i in parse_increments(increments, len(res.run))]
+    from cdem_engine.sweep import close_client, make_client
+
     own = client is None
     if own:
-        from cdem_engine.sweep import make_client
-
         client = make_client(scheduler, workers, 1)
     show = sys.stderr.isatty() if progress is None else progress
     rows = []
@@ -117,10 +117,7 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
             rows.append({"run": r, "increment": i, "output": fut.result()})
     finally:
         if own:
-            cluster = getattr(client, "cluster", None)
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            close_client(client)
     return pd.DataFrame(rows).sort_values(["run", "increment"], na_position="first").reset_index(drop=True)
 
 
@@ -128,16 +125,10 @@ def calibrate(sweep_dir, out_dir) -> dict:
     """Biaxial runs (and a repose run) of a sweep → curves, Mohr circles, C, φ, repose angle, a page."""
     import html
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     import cdem_post
     from cdem_engine.writers import atomic_write
     from cdem_post.analysis.calibration import biaxial_calibration, repose_angle
-    from cdem_post.export import write_csv
-    from cdem_post.render.calibration import plot_mohr, plot_stress_strain
+    from cdem_post.render.calibration import write_calibration
 
     runs = [cdem_post.open(p) for p in find_runs([sweep_dir])]
     biaxial = [r for r in runs if r.parameters.get("boundary") == "biaxial"]
@@ -147,14 +138,7 @@ def calibrate(sweep_dir, out_dir) -> dict:
                              "confining pressures (cdem-engine sweep --preset biaxial-calibration)", sweep_dir)
     os.makedirs(out_dir, exist_ok=True)
     curves, points, fit = biaxial_calibration(biaxial)
-    write_csv(curves, os.path.join(out_dir, "biaxial_curves.csv"))
-    write_csv(points, os.path.join(out_dir, "failure_points.csv"))
-    for name, plot, args in (("stress_strain.png", plot_stress_strain, (curves, points)),
-                             ("mohr_circles.png", plot_mohr, (points, fit))):
-        fig, ax = plt.subplots(figsize=(8, 5))
-        plot(ax, *args)
-        fig.savefig(os.path.join(out_dir, name), dpi=110, bbox_inches="tight")
-        plt.close(fig)
+    write_calibration(curves, points, fit, out_dir)
     result = {"cohesion_pa": fit.cohesion_pa, "cohesion_err_pa": fit.cohesion_err_pa,
               "friction_angle_deg": fit.friction_angle_deg, "friction_angle_err_deg": fit.friction_angle_err_deg,
               "tests": fit.points, "repose_angle_deg": None, "repose_angle_err_deg": None}

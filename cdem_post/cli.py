@@ -381,30 +381,13 @@ def cmd_export_sspx(args) -> int:
 
 
 def cmd_biaxial(args) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from cdem_post.analysis.calibration import biaxial_calibration
-    from cdem_post.export import write_csv
-    from cdem_post.render.calibration import plot_mohr, plot_stress_strain
+    from cdem_post.render.calibration import write_calibration
 
     runs = [open_from_args(args, f) for f in args.folders]
     curves, points, fit = biaxial_calibration(runs)
     os.makedirs(args.out, exist_ok=True)
-    paths = [write_csv(curves, os.path.join(args.out, "biaxial_curves.csv")),
-             write_csv(points, os.path.join(args.out, "failure_points.csv"))]
-    fig, ax = plt.subplots(figsize=(7, 5))
-    plot_stress_strain(ax, curves, points)
-    paths.append(os.path.abspath(os.path.join(args.out, "stress_strain.png")))
-    fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(8, 5))
-    plot_mohr(ax, points, fit)
-    paths.append(os.path.abspath(os.path.join(args.out, "mohr_circles.png")))
-    fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    paths = write_calibration(curves, points, fit, args.out)
     err = lambda v: "" if not v == v else f" ± {v:.3g}"  # noqa: E731  (NaN below 3 tests)
     print(f"bulk cohesion C = {fit.cohesion_pa / 1e6:.4g} MPa{err(fit.cohesion_err_pa / 1e6)}")
     print(f"friction angle phi = {fit.friction_angle_deg:.2f}{err(fit.friction_angle_err_deg)} degrees "

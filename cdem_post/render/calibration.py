@@ -52,3 +52,25 @@ def plot_mohr(ax, points: pd.DataFrame, fit: MohrCoulombFit):
     ax.legend(fontsize="small", loc="upper left")
     ax.grid(alpha=0.3)
     return artists
+
+
+def write_calibration(curves: pd.DataFrame, points: pd.DataFrame, fit: MohrCoulombFit, out_dir) -> list[str]:
+    """Write the tables (CSV) and the two plots (PNG) of a biaxial calibration; returns the paths."""
+    import os
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from cdem_post.export import write_csv
+
+    paths = [write_csv(curves, os.path.join(out_dir, "biaxial_curves.csv")),
+             write_csv(points, os.path.join(out_dir, "failure_points.csv"))]
+    for name, plot, args, size in (("stress_strain.png", plot_stress_strain, (curves, points), (7, 5)),
+                                   ("mohr_circles.png", plot_mohr, (points, fit), (8, 5))):
+        fig = Figure(figsize=size)
+        FigureCanvasAgg(fig)
+        plot(fig.add_subplot(), *args)
+        path = os.path.abspath(os.path.join(out_dir, name))
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+        paths.append(path)
+    return paths
