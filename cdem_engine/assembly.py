@@ -28,11 +28,12 @@ PREGROWTH_LAYERS = 24
 
 
 def relaxed_packing(width_m: float, height_m: float, radii_m, fraction: float, rng: np.random.Generator,
-                    iterations: int = 1500, settle: bool = False):
+                    iterations: int = 1500, settle: bool = False, floor=None):
     """A dense random packing of disks in a box by repeated pushing apart of overlapping pairs.
 
     With ``settle`` each iteration also draws every disk down by a step that shrinks to zero
     over the iterations (a deposition), so the pile rests on the floor with a free top.
+    ``floor(x)`` (optional) is the height of an uneven floor: disks are kept above it.
     """
     radii_m = np.asarray(radii_m, dtype=float)
     mean_area = np.pi * np.mean(radii_m ** 2)
@@ -44,6 +45,8 @@ def relaxed_packing(width_m: float, height_m: float, radii_m, fraction: float, r
     for it in range(iterations):
         if settle:
             y = np.maximum(y - 0.05 * radii_m.min() * max(0.0, 1.0 - it / (0.7 * iterations)), r)
+            if floor is not None:
+                y = np.maximum(y, floor(x) + r)
         pairs = cKDTree(np.column_stack([x, y])).query_pairs(reach, output_type="ndarray")
         if pairs.size == 0:
             break
@@ -66,6 +69,8 @@ def relaxed_packing(width_m: float, height_m: float, radii_m, fraction: float, r
         np.add.at(my, j, push * dy)
         x = np.clip(x + mx, r, width_m - r)
         y = np.clip(y + my, r, None if settle else height_m - r)
+        if floor is not None:
+            y = np.maximum(y, floor(x) + r)
     return x, y, r
 
 

@@ -590,7 +590,10 @@ class Simulation:
         if sea <= y0 + self.d.radii_m[0] * 2:
             return 0
         rng = np.random.default_rng([self.p.seed, 1 + self.sed_events])
-        nx, ny, nr = relaxed_packing(x1 - x0, sea - y0, self.d.radii_m, 0.8, rng, iterations=600)
+        # deposit onto the actual surface: a packing settled on the surface profile, below sea level
+        floor = lambda px: np.interp(px + x0, surf_x, surf_y) - y0  # noqa: E731  (packing coordinates)
+        nx, ny, nr = relaxed_packing(x1 - x0, sea - y0, self.d.radii_m, 0.8, rng, iterations=800, settle=True,
+                                     floor=floor)
         nx, ny = nx + x0, ny + y0
         keep = (ny + nr <= sea) & (ny - nr >= np.interp(nx, surf_x, surf_y))
         nx, ny, nr = nx[keep], ny[keep], nr[keep]
