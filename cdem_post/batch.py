@@ -121,7 +121,7 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
     return pd.DataFrame(rows).sort_values(["run", "increment"], na_position="first").reset_index(drop=True)
 
 
-def calibrate(sweep_dir, out_dir) -> dict:
+def calibrate(sweep_dir, out_dir, sigma_3: str = "measured") -> dict:
     """Biaxial runs (and a repose run) of a sweep → curves, Mohr circles, C, φ, repose angle, a page."""
     import html
 
@@ -137,7 +137,7 @@ def calibrate(sweep_dir, out_dir) -> dict:
         raise CdemInputError(f"found {len(biaxial)} biaxial runs; a calibration needs biaxial tests at two or more "
                              "confining pressures (cdem-engine sweep --preset biaxial-calibration)", sweep_dir)
     os.makedirs(out_dir, exist_ok=True)
-    curves, points, fit = biaxial_calibration(biaxial)
+    curves, points, fit = biaxial_calibration(biaxial, sigma_3)
     write_calibration(curves, points, fit, out_dir)
     result = {"cohesion_pa": fit.cohesion_pa, "cohesion_err_pa": fit.cohesion_err_pa,
               "friction_angle_deg": fit.friction_angle_deg, "friction_angle_err_deg": fit.friction_angle_err_deg,
@@ -147,7 +147,8 @@ def calibrate(sweep_dir, out_dir) -> dict:
         result["repose_angle_deg"], result["repose_angle_err_deg"] = ra.angle_deg, ra.angle_err_deg
     rows = [("bulk cohesion C", f"{fit.cohesion_pa / 1e6:.4g} ± {fit.cohesion_err_pa / 1e6:.2g} MPa"),
             ("friction angle φ", f"{fit.friction_angle_deg:.2f} ± {fit.friction_angle_err_deg:.2f}°"),
-            ("tests", f"{fit.points} (R² = {fit.r_squared:.4f})")]
+            ("tests", f"{fit.points} (R² = {fit.r_squared:.4f})"),
+            ("σ3 at failure", "measured sample lateral stress" if sigma_3 == "measured" else "confining pressure")]
     if repose:
         rows.append(("repose angle", f"{result['repose_angle_deg']:.2f} ± {result['repose_angle_err_deg']:.2f}°"))
     table = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in rows)

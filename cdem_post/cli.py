@@ -123,6 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
             "friction angle phi.")
     p.add_argument("folders", nargs="+", help="biaxial run folders")
     p.add_argument("--out", required=True, help="folder for the tables and plots (created)")
+    p.add_argument("--sigma-3", choices=["measured", "confining"], default="measured",
+                   help="sigma_3 at failure: the measured sample lateral stress (default) or the applied "
+                        "confining pressure")
     add_reader_options(p)
     p.set_defaults(func=cmd_biaxial)
 
@@ -218,6 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
             "uncertainty, the repose angle, in one page.")
     p.add_argument("sweep_dir", help="folder of run folders (cdem-engine sweep --preset biaxial-calibration)")
     p.add_argument("--out", help="folder for the page and tables (default SWEEP_DIR/calibration)")
+    p.add_argument("--sigma-3", choices=["measured", "confining"], default="measured",
+                   help="sigma_3 at failure: the measured sample lateral stress (default) or the applied "
+                        "confining pressure")
     p.set_defaults(func=cmd_calibrate)
     return ap
 
@@ -235,7 +241,7 @@ def cmd_batch(args) -> int:
 def cmd_calibrate(args) -> int:
     from cdem_post.batch import calibrate
 
-    res = calibrate(args.sweep_dir, args.out or os.path.join(args.sweep_dir, "calibration"))
+    res = calibrate(args.sweep_dir, args.out or os.path.join(args.sweep_dir, "calibration"), args.sigma_3)
     print(f"bulk cohesion C = {res['cohesion_pa'] / 1e6:.4g} ± {res['cohesion_err_pa'] / 1e6:.2g} MPa")
     print(f"friction angle phi = {res['friction_angle_deg']:.2f} ± {res['friction_angle_err_deg']:.2f} degrees "
           f"({res['tests']} tests)")
@@ -385,7 +391,7 @@ def cmd_biaxial(args) -> int:
     from cdem_post.render.calibration import write_calibration
 
     runs = [open_from_args(args, f) for f in args.folders]
-    curves, points, fit = biaxial_calibration(runs)
+    curves, points, fit = biaxial_calibration(runs, args.sigma_3)
     os.makedirs(args.out, exist_ok=True)
     paths = write_calibration(curves, points, fit, args.out)
     err = lambda v: "" if not v == v else f" ± {v:.3g}"  # noqa: E731  (NaN below 3 tests)

@@ -132,11 +132,23 @@ def mohr_coulomb_peak(sigma_3, cohesion_pa: float, friction_angle_deg: float):
     return np.asarray(sigma_3, dtype=float) * t * t + 2 * cohesion_pa * t
 
 
-def biaxial_calibration(runs: list[Run]) -> tuple[pd.DataFrame, pd.DataFrame, MohrCoulombFit]:
+SIGMA_3_CHOICES = ("measured", "confining")
+
+
+def biaxial_calibration(runs: list[Run], sigma_3: str = "measured") -> tuple[pd.DataFrame, pd.DataFrame, MohrCoulombFit]:
     """Curves, failure points and the envelope of a set of biaxial runs.
+
+    Parameters
+    ----------
+    sigma_3 : "measured" or "confining"
+        σ3 at failure: the sample's measured average lateral stress (default; it includes the
+        restraint of the platens), or the applied confining pressure (``confining_pressure`` of
+        each run's parameters).
 
     Returns (curves with a ``run`` column, failure points one row per run, fit).
     """
+    if sigma_3 not in SIGMA_3_CHOICES:
+        raise CdemInputError(f"sigma_3 {sigma_3!r}: expected 'measured' or 'confining'")
     curves, points = [], []
     for k, run in enumerate(runs):
         c = biaxial_curve(run)
@@ -148,6 +160,11 @@ def biaxial_calibration(runs: list[Run]) -> tuple[pd.DataFrame, pd.DataFrame, Mo
         points.append({"run": k, "path": run.path,
                        "confining_pressure_pa": float(cp) if isinstance(cp, (int, float)) else np.nan, **fp})
     pts = pd.DataFrame(points)
+    if sigma_3 == "confining":
+        if pts["confining_pressure_pa"].isna().any():
+            raise CdemInputError("sigma_3 = confining needs confining_pressure in every run's parameters")
+        pts["sigma_3_measured_pa"] = pts["sigma_3_pa"]
+        pts["sigma_3_pa"] = pts["confining_pressure_pa"]
     fit = fit_mohr_coulomb(pts["sigma_1_pa"], pts["sigma_3_pa"])
     return pd.concat(curves, ignore_index=True), pts, fit
 

@@ -224,3 +224,17 @@ def test_repose_angle_of_a_synthetic_pile():
     assert res.angle_deg == pytest.approx(30.0, abs=0.5)
     assert 0 < res.angle_err_deg < 0.5
     assert list(res.flanks["flank"]) == ["right"]
+
+
+def test_biaxial_calibration_with_the_confining_pressure_as_sigma_3(tmp_path):
+    s3 = np.array([0.0, 5e6, 10e6])
+    s1 = mohr_coulomb_peak(s3, 8e6, 30.0)
+    runs = []
+    for k, (a, b) in enumerate(zip(s3, s1)):
+        synthetic_biaxial(tmp_path / f"b{k}", a, b)
+        runs.append(cdem_post.open(tmp_path / f"b{k}"))
+    _, points, fit = biaxial_calibration(runs, sigma_3="confining")
+    np.testing.assert_allclose(points["sigma_3_pa"], s3)
+    assert fit.friction_angle_deg == pytest.approx(30.0, rel=1e-5)
+    with pytest.raises(CdemInputError, match="measured"):
+        biaxial_calibration(runs, sigma_3="guess")
