@@ -7,6 +7,7 @@ The store is grown in batches, each crash-safe, so an interrupted import keeps w
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from dataclasses import dataclass
@@ -90,6 +91,24 @@ def open_store_for(reader: Reader, spath: str) -> _store.Store | None:
     return st
 
 
+@contextlib.contextmanager
+def store_lock(store_path: str):
+    """Hold an exclusive lock on ``STORE.lock`` while growing a store, so that two importers (a
+    watcher and a manual import) never append at once. A no-op where ``fcntl`` is missing."""
+    try:
+        import fcntl
+    except ImportError:  # Windows: no advisory locks; single importers are the norm there
+        yield
+        return
+    os.makedirs(os.path.dirname(os.path.abspath(store_path)), exist_ok=True)
+    with open(store_path + ".lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def import_run(path, *, store: str | os.PathLike | None = None, progress: bool | None = None,
                frames: list[FrameInfo] | None = None, complete_only: bool = False,
                reader: Reader | None = None, identity: str = "strict", **reader_options) -> ImportResult:
@@ -115,6 +134,11 @@ def import_run(path, *, store: str | os.PathLike | None = None, progress: bool |
     if reader is None:
         reader = reader_for(path, **reader_options)
     spath = os.fspath(store) if store is not None else reader.default_store_path()
+    with store_lock(spath):
+        return _import_locked(reader, spath, frames, complete_only, progress, identity)
+
+
+def _import_locked(reader: Reader, spath: str, frames, complete_only: bool, progress, identity: str) -> ImportResult:
     if frames is None:
         frames = reader.frames()
     st = open_store_for(reader, spath)

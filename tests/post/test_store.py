@@ -150,3 +150,29 @@ def test_compaction_when_mostly_dead_space(tmp_path):
         cdem_post.import_run(folder, progress=False)
     assert os.path.getsize(res.store_path) < 2.5 * size0
     np.testing.assert_array_equal(cdem_post.open(folder)[1].x, make_elements(3000, seed=23)["x"])
+
+
+def test_concurrent_imports_keep_the_store_valid(tmp_path):
+    import threading
+
+    folder = tmp_path / "run"
+    write_run(folder, counts=(500,) * 6)
+    errors = []
+
+    def work():
+        try:
+            cdem_post.import_run(folder, progress=False)
+        except Exception as exc:  # pragma: no cover - the assertion below reports it
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    st = store_mod.Store.open(folder / ".cdem" / "run.cdemstore")
+    direct = cdem_post.open(folder, use_store=False)
+    assert len(st.entries) == len(direct)
+    for i, inc in enumerate(direct):
+        np.testing.assert_array_equal(st.array(i), inc.values)
