@@ -89,9 +89,9 @@ def parse_table(path: str | os.PathLike, buf: np.ndarray | None = None,
     if len(head_lines) < lead and buf.size > 4096:
         head_lines, head_offsets = _split_lines(buf, 0, lead, 1 << 16)
     infos = [_line_info(t) for t in head_lines[:12]]  # more are looked at below when needed
-    tail_start = max(0, buf.size - 8192)
+    tail_start = max(0, buf.size - 2048)
     tail_lines, _ = _split_lines(buf, tail_start, None, drop_first=tail_start > 0)
-    tail_infos = [_line_info(t) for t in tail_lines[-30:]]
+    tail_infos = [_line_info(t) for t in tail_lines[-12:]]
     data_counts = [n for kind, n, _ in infos + tail_infos if kind == _text.DATA]
     if not data_counts:
         raise CdemInputError("holds no data rows (empty file?)", path)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
+from numba import njit
 
 from cdem_post.errors import CdemInputError
 
@@ -136,21 +137,28 @@ def select_columns(values: np.ndarray, names: tuple[str, ...], path: str,
     return out, out_names
 
 
+@njit(cache=True)
+def _first_bad_core(values):
+    """(row, 0) for the first non-integral layer, (row, 1) for the first negative radius, else (-1, -1)."""
+    for r in range(values.shape[0]):
+        layer = values[r, 3]
+        if not np.isfinite(layer) or layer != np.floor(layer):
+            return r, 0
+        if values[r, 2] < 0:
+            return r, 1
+    return -1, -1
+
+
 def check_core(values: np.ndarray, path: str, body_lines: np.ndarray | None) -> None:
     """Layers must be whole numbers and radii non-negative (or NaN when unknown)."""
-    layer = values[:, 3]
-    bad = np.flatnonzero(~np.isfinite(layer) | (layer != np.round(layer)))
-    if bad.size:
-        r = int(bad[0])
-        raise CdemInputError(f"layer is {layer[r]!r}, expected a whole number (layer <= 0 marks wall "
-                             "elements); if the columns are in another order, give --columns",
-                             path, None if body_lines is None else int(body_lines[r]))
-    radius = values[:, 2]
-    bad = np.flatnonzero(radius < 0)
-    if bad.size:
-        r = int(bad[0])
-        raise CdemInputError(f"radius is {radius[r]!r}, expected a radius >= 0 in metres",
-                             path, None if body_lines is None else int(body_lines[r]))
+    r, what = _first_bad_core(np.ascontiguousarray(values))
+    if r < 0:
+        return
+    line = None if body_lines is None else int(body_lines[r])
+    if what == 0:
+        raise CdemInputError(f"layer is {values[r, 3]!r}, expected a whole number (layer <= 0 marks wall "
+                             "elements); if the columns are in another order, give --columns", path, line)
+    raise CdemInputError(f"radius is {values[r, 2]!r}, expected a radius >= 0 in metres", path, line)
 
 
 class Reader(ABC):
