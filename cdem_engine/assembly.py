@@ -123,6 +123,9 @@ def packed_assembly(width_m: float, height_m: float, radii_m, seed: int, assembl
             x, y, r = relaxed_packing(width_m, height_m * 1.12, radii_m, 0.80, rng, iterations=2500, settle=True)
             os.makedirs(os.path.dirname(path), exist_ok=True)
             write_assembly(path, x, y, r, f"{width_m:g} x {height_m:g} m, seed {seed}, before cutting")
+            # use exactly what the cache holds (rounded to 1 µm), so the first run of a set-up and
+            # every later one start from the same assembly
+            x, y, r = read_assembly(path)
             source = path
     keep = (x - r >= -1e-9) & (x + r <= width_m + 1e-9) & (y < height_m) & (y - r >= -1e-9)
     if keep.sum() < 10:

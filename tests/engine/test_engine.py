@@ -315,3 +315,40 @@ def test_inversion_reverses_the_fault(tmp_path):
     back = sim.steps_run - sim.inversion_step
     v_dt = sim.d.boundary_velocity_m_per_s * sim.d.dt_s
     np.testing.assert_allclose(ux, v_dt * (forward - back) * math.cos(math.radians(60)), atol=2e-6)
+
+
+def test_sigkilled_run_resumes_to_the_same_increments(normal_fault_run, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    _, full = normal_fault_run
+    folder = tmp_path / "sigkill"
+    sets = sum((["--set", s] for s in TINY + ["calculate_stress=true"]), [])
+    cmd = [sys.executable, "-m", "cdem_engine.cli", "run", "--out", str(folder), "--no-progress", *sets]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not (folder / "modelresults3.txt").exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    if (folder / "run_complete.txt").exists():
+        pytest.skip("the run finished before it could be killed")
+    written = sorted(f for f in os.listdir(folder) if f.startswith("modelresults"))
+    for name in written:  # everything it had written is whole
+        assert filecmp.cmp(full / name, folder / name, shallow=False), name
+    assert subprocess.run(cmd + ["--resume"], capture_output=True).returncode == 0
+    for name in sorted(f for f in os.listdir(full) if f.startswith("modelresults")):
+        assert filecmp.cmp(full / name, folder / name, shallow=False), name
+
+
+def test_first_and_later_runs_of_a_setup_start_from_the_same_assembly(tmp_path, monkeypatch):
+    monkeypatch.setenv("CDEM_CACHE_DIR", str(tmp_path / "fresh-cache"))
+    first = Simulation(tiny("seed=77"), tmp_path / "a")
+    first.initialise()  # packs and caches
+    again = Simulation(tiny("seed=77"), tmp_path / "b")
+    again.initialise()  # reads the cache
+    np.testing.assert_array_equal(first.x, again.x)
+    np.testing.assert_array_equal(first.y, again.y)
+    np.testing.assert_array_equal(first.radius, again.radius)
