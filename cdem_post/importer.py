@@ -66,18 +66,6 @@ def _read_stable(reader: Reader, frame: FrameInfo):
     raise CdemInputError("keeps changing while being read; is a writer rewriting it?", frame.path)
 
 
-def current_prefix(st: _store.Store | None, frames: list[FrameInfo]) -> int:
-    """How many leading frames the store already holds unchanged."""
-    if st is None:
-        return 0
-    n = 0
-    for f, e in zip(frames, st.entries):
-        if f.key != (e["file"], e["part"], e["size"], e["mtime_ns"]):
-            break
-        n += 1
-    return n
-
-
 def open_store_for(reader: Reader, spath: str) -> _store.Store | None:
     """The existing store at ``spath`` if it was made from this source with these options."""
     if not os.path.exists(spath):
@@ -142,7 +130,7 @@ def _import_locked(reader: Reader, spath: str, frames, complete_only: bool, prog
     if frames is None:
         frames = reader.frames()
     st = open_store_for(reader, spath)
-    keep = current_prefix(st, frames)
+    keep = st.current_prefix(frames) if st is not None else 0
     info = _store_info(reader)
     if not frames:
         pat = getattr(reader, "pattern", None)

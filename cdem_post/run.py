@@ -199,12 +199,7 @@ class Run(Sequence):
         old = self._frames
         frames = self.reader.frames() if self.reader is not None else self._store_frames()
         # how many leading frames the store holds unchanged
-        stored = 0
-        if self._store is not None:
-            for f, e in zip(frames, self._store.entries):
-                if f.key != (e["file"], e["part"], e["size"], e["mtime_ns"]):
-                    break
-                stored += 1
+        stored = self._store.current_prefix(frames) if self._store is not None else 0
         same = 0
         for a, b in zip(old, frames):
             if a.key != b.key:

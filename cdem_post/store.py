@@ -85,6 +85,20 @@ class Store:
                                  f"(this is version {VERSION}); re-import the run", path)
         return cls(path, doc["info"], doc["entries"], off + length)
 
+    @staticmethod
+    def entry_key(e: dict) -> tuple:
+        """The (file, part, size, mtime_ns) an entry was parsed from, comparable to ``FrameInfo.key``."""
+        return (e["file"], e["part"], e["size"], e["mtime_ns"])
+
+    def current_prefix(self, frames) -> int:
+        """How many leading ``frames`` this store holds unchanged (same file, size and mtime)."""
+        n = 0
+        for f, e in zip(frames, self.entries):
+            if f.key != self.entry_key(e):
+                break
+            n += 1
+        return n
+
     def array(self, i: int) -> np.ndarray:
         """The (rows, columns) float64 matrix of increment ``i`` (a read-only memory map)."""
         e = self.entries[i]

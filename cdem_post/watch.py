@@ -86,7 +86,7 @@ class Watcher:
         st = open_store_for(self.reader, self.store_path)
         if st is not None:
             for e in st.entries:
-                self._imported[e["number"]] = (e["file"], e["part"], e["size"], e["mtime_ns"])
+                self._imported[e["number"]] = st.entry_key(e)
             st.close()
         self._wake = threading.Event()
         self._stop = threading.Event()

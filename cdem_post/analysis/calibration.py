@@ -181,11 +181,11 @@ class ReposeAngle:
 
 def surface_profile(x, y, radius, column_m: float) -> pd.DataFrame:
     """The highest element top (y + r) in each column of width ``column_m``."""
-    top = y + radius
-    col = np.floor((x - x.min()) / column_m).astype(np.int64)
-    df = pd.DataFrame({"col": col, "x_m": x, "y_m": top})
-    idx = df.groupby("col")["y_m"].idxmax()
-    return df.loc[idx, ["x_m", "y_m"]].sort_values("x_m").reset_index(drop=True)
+    from cdem_engine.boundaries import surface_elements
+
+    top = surface_elements(x, y, radius, np.ones(x.size, bool), column_m)
+    df = pd.DataFrame({"x_m": x[top], "y_m": y[top] + radius[top]})
+    return df.sort_values("x_m").reset_index(drop=True)
 
 
 def repose_angle(run: Run, current=-1, min_points: int = 5) -> ReposeAngle:
