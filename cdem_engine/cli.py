@@ -106,8 +106,7 @@ def cmd_run(args) -> int:
     import numba
 
     from cdem_engine.setup import read_runtime
-    from cdem_engine.simulation import Simulation
-    from cdem_post import _threading  # noqa: F401
+    from cdem_engine.simulation import Simulation  # sets the OpenMP threading layer first
 
     if args.threads is not None:
         if not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:

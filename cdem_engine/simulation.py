@@ -577,7 +577,6 @@ class Simulation:
 
         sea = self.sea_level()
         free = ~self.wall & self.active
-        walls = self.wall & self.active
         column = 2 * self.d.max_radius_m
         top = surface_elements(self.x, self.y, self.radius, free, column)
         surf_x = self.x[top]
