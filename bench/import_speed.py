@@ -104,7 +104,7 @@ def main() -> None:
 
         def reopen_all_data():
             run = cdem_post.open(folder, store=store)
-            return sum(float(np.sum(inc.values)) for inc in run)
+            return sum(float(np.sum(a)) for inc in run for a in inc.arrays)  # every value of every column
 
         t_reopen = best_of(reopen)
         t_reopen_data = best_of(reopen_all_data)

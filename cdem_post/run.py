@@ -62,14 +62,22 @@ class Increment:
     displacement: float | None
     source: str
     columns: tuple[str, ...]
-    values: np.ndarray
+    arrays: tuple[np.ndarray, ...]  # one read-only array per column (views: no copy from the store)
 
     def __post_init__(self):
-        if self.values.flags.writeable:
-            self.values.flags.writeable = False
+        for a in self.arrays:
+            if a.flags.writeable:
+                a.flags.writeable = False
+
+    @cached_property
+    def values(self) -> np.ndarray:
+        """The increment as one (rows, columns) float64 matrix (read-only; assembled on first use)."""
+        v = np.column_stack(self.arrays) if self.arrays else np.empty((0, 0))
+        v.flags.writeable = False
+        return v
 
     def __len__(self) -> int:
-        return self.values.shape[0]
+        return self.arrays[0].shape[0]
 
     def column(self, name: str) -> np.ndarray:
         """A column by name (read-only view)."""
@@ -78,32 +86,32 @@ class Increment:
         except ValueError:
             raise AttributeError(f"increment {self.number} has no column {name!r} "
                                  f"(it has {', '.join(self.columns)})") from None
-        return self.values[:, j]
+        return self.arrays[j]
 
     def __getattr__(self, name: str):
-        if name.startswith("_") or name in ("values", "columns"):
+        if name.startswith("_") or name in ("values", "columns", "arrays"):
             raise AttributeError(name)
         return self.column(name)
 
     @property
     def x(self) -> np.ndarray:
         """x of element centres (m)."""
-        return self.values[:, 0]
+        return self.arrays[0]
 
     @property
     def y(self) -> np.ndarray:
         """y of element centres (m), up positive."""
-        return self.values[:, 1]
+        return self.arrays[1]
 
     @property
     def radius(self) -> np.ndarray:
         """Element radii (m); 0 for absent (eroded) elements, NaN when the format has none."""
-        return self.values[:, 2]
+        return self.arrays[2]
 
     @cached_property
     def layer(self) -> np.ndarray:
         """Layer numbers (int64); ``<= 0`` marks wall elements."""
-        a = self.values[:, 3].astype(np.int64)
+        a = self.arrays[3].astype(np.int64)
         a.flags.writeable = False
         return a
 
@@ -290,17 +298,21 @@ class Run(Sequence):
         if isinstance(i, slice):
             return [self[k] for k in range(*i.indices(len(self)))]
         i = self._index(i)
-        raw = self.raw(i)
-        values = raw.values
         rowmap = self._row_map(i)
-        if rowmap is not None:
-            values = self._apply_map(i, rowmap, raw)
-        meta = raw.meta
+        if i < self._stored and rowmap is None:  # straight from the store's column blocks, no copy
+            e = self._store.entries[i]
+            columns, meta = tuple(e["columns"]), e["meta"]
+            arrays = self._store.columns(i)
+        else:
+            raw = self.raw(i)
+            values = raw.values if rowmap is None else self._apply_map(i, rowmap, raw)
+            columns, meta = raw.columns, raw.meta
+            arrays = tuple(values[:, j] for j in range(values.shape[1]))
         disp = meta.get("displacement")
         if disp is None:
             disp = self._displacement_from_parameters(self._frames[i].number)
         return Increment(index=i, number=self._frames[i].number, step=meta.get("step"), time=meta.get("time"),
-                         displacement=disp, source=self._frames[i].path, columns=raw.columns, values=values)
+                         displacement=disp, source=self._frames[i].path, columns=columns, arrays=arrays)
 
     def _displacement_from_parameters(self, number: int) -> float | None:
         p = self.parameters

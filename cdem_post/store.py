@@ -118,6 +118,14 @@ class Store:
         e = self.entries[i]
         return self._block(e["blocks"][j], e["shape"][0])
 
+    def columns(self, i: int) -> tuple[np.ndarray, ...]:
+        """Every column of increment ``i`` (read-only memory maps, no copy)."""
+        e = self.entries[i]
+        rows = e["shape"][0]
+        if rows == 0:
+            return tuple(np.empty(0) for _ in e["blocks"])
+        return tuple(self._block(offset, rows) for offset in e["blocks"])
+
     def array(self, i: int) -> np.ndarray:
         """The (rows, columns) float64 matrix of increment ``i``, assembled from its column blocks."""
         e = self.entries[i]
