@@ -3,12 +3,13 @@
 Frames per second, building and drawing one frame (a 10 x 5 in figure at 100 dpi, Agg) of a
 packing of 10,000 and 60,000 elements coloured by layer, for
 
-- ours: one EllipseCollection with diameters in data units (cdem_post.render.elements),
+- ours: cdem_post.render.elements.draw_elements (true-size disks painted into the pixels, numba),
 - the usual way: a PatchCollection of matplotlib.patches.Circle.
 
 Then the watch latency at 60,000 elements: a writer renames a finished increment into a watched
 folder (native events); the time until it is imported into the store and the newest-increment PNG
-is rendered. Last line: ``speedup_vs_patchcollection: X`` at 60,000 elements.
+is rendered. Last lines: ``speedup_vs_patchcollection: X`` at 60,000 elements (medians of 3 frames
+against 2) and ``watch_latency_s: X`` (median of 3 increments).
 
     python bench/render_speed.py
 """
@@ -73,12 +74,12 @@ def frame_patches(inc, colours) -> None:
 
 def fps(fn, inc, colours, repeat=3) -> float:
     fn(inc, colours)  # warm
-    best = np.inf
+    times = []
     for _ in range(repeat):
         t = time.perf_counter()
         fn(inc, colours)
-        best = min(best, time.perf_counter() - t)
-    return 1.0 / best
+        times.append(time.perf_counter() - t)
+    return 1.0 / float(np.median(times))
 
 
 def watch_latency(n: int, repeats: int = 3) -> list[float]:
@@ -139,6 +140,7 @@ def main() -> None:
     print(f"watch latency at 60,000 elements (rename -> imported into the store and PNG rendered): "
           f"{', '.join(f'{v:.2f}' for v in lat)} s (worst {max(lat):.2f} s)")
     print(f"speedup_vs_patchcollection: {ratio:.1f}")
+    print(f"watch_latency_s: {float(np.median(lat)):.2f}")
 
 
 if __name__ == "__main__":

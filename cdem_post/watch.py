@@ -153,7 +153,7 @@ class Watcher:
             from cdem_post.render.figure import render_png
 
             tmp = self.png + ".part.png"
-            render_png(res.run, tmp, len(ready) - 1, self.color)
+            render_png(res.run, tmp, len(ready) - 1, self.color, compress_level=1)  # a live preview: fast to write
             os.replace(tmp, self.png)
         return out
 

@@ -1,9 +1,10 @@
 """Drawing increments: elements at true size, colours, vectors, axes, scale bar, counter (BRIEF §5).
 
 Every function takes a matplotlib Axes and returns the artists it added; none calls
-``plt.show()``. Elements are one :class:`~matplotlib.collections.EllipseCollection` with
-``units="xy"``: circles whose diameters are in data units (metres), so they stay true to size
-under zoom, and which draws 100,000 elements in a fraction of a second.
+``plt.show()``. Elements are one :class:`~cdem_post.render.raster.TrueSizeDisks` artist: circles
+whose diameters are in data units (metres), so they stay true to size under zoom, painted straight
+into pixels on raster outputs (PNG, animation frames, windows) and drawn as one EllipseCollection
+on vector ones (PDF, SVG).
 
 Colouring by layer (cdem's Results view): pre-growth layers 1–24 in alternating yellow and red
 bands (``band_layers`` layers per band), growth strata (layers above 24) in two sequences of blue
@@ -16,9 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib import colors as mcolors
-from matplotlib.collections import EllipseCollection, LineCollection
+from matplotlib.collections import LineCollection
 
 from cdem_post.analysis.uplift import symmetric_limits
+from cdem_post.render.raster import TrueSizeDisks
 from cdem_post.run import Increment
 
 PREGROWTH_LAYERS = 24
@@ -85,19 +87,18 @@ def value_colors(inc: Increment, values, cmap, norm) -> np.ndarray:
 
 
 def draw_elements(ax, inc: Increment, facecolors, show_walls: bool = True, edgecolor="none",
-                  zorder: float = 1.0) -> EllipseCollection:
+                  zorder: float = 1.0) -> TrueSizeDisks:
     """Elements of ``inc`` as true-size circles (diameters in data units, metres).
 
     ``facecolors``: one RGBA per element (:func:`layer_colors`, :func:`value_colors`).
-    Absent elements are not drawn.
+    Absent elements are not drawn. One :class:`~cdem_post.render.raster.TrueSizeDisks` artist:
+    painted into pixels on raster outputs, an EllipseCollection on vector ones.
     """
     show = inc.present & (show_walls | ~inc.is_wall)
-    d = 2.0 * inc.radius[show]
-    coll = EllipseCollection(d, d, np.zeros(d.size), units="xy", offsets=np.column_stack([inc.x[show], inc.y[show]]),
-                             offset_transform=ax.transData, facecolors=np.asarray(facecolors)[show],
-                             edgecolors=edgecolor, linewidths=0.2, zorder=zorder)
-    ax.add_collection(coll)
-    return coll
+    disks = TrueSizeDisks(inc.x[show], inc.y[show], inc.radius[show], np.asarray(facecolors)[show],
+                          edgecolor=edgecolor, zorder=zorder)
+    ax.add_artist(disks)
+    return disks
 
 
 def quantity_norm(name: str, values) -> tuple[str, mcolors.Normalize]:

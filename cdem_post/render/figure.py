@@ -111,8 +111,13 @@ def figure_size(run: Run, index: int, width_in: float = 10.0) -> tuple[float, fl
     return width_in, max(2.5, min(width_in * h / w * 1.15 + 0.8, 12.0))
 
 
-def render_png(run: Run, path, current=-1, color: str = "layer", reference="total", dpi: int = 120, **kw) -> str:
-    """Render one increment to a PNG (Agg, no window); returns the path."""
+def render_png(run: Run, path, current=-1, color: str = "layer", reference="total", dpi: int = 120,
+               compress_level: int = 6, **kw) -> str:
+    """Render one increment to a PNG (Agg, no window); returns the path.
+
+    ``compress_level``: zlib level of the PNG, 0-9 (6, PIL's default; live previews use 1: about
+    four times faster to write, a somewhat larger file).
+    """
     from matplotlib.figure import Figure
 
     i = resolve_index(run, current)
@@ -121,5 +126,6 @@ def render_png(run: Run, path, current=-1, color: str = "layer", reference="tota
     scene = draw_increment(ax, run, i, color, reference, **kw)
     if scene.colorbar_mappable is not None:
         fig.colorbar(scene.colorbar_mappable, ax=ax, label=LABELS.get(color, color), shrink=0.8)
-    fig.savefig(path, dpi=dpi)
+    png = str(path).lower().endswith(".png")  # other formats (PDF, SVG, JPEG) by matplotlib's own defaults
+    fig.savefig(path, dpi=dpi, **({"pil_kwargs": {"compress_level": int(compress_level)}} if png else {}))
     return str(path)

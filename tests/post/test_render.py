@@ -118,3 +118,52 @@ def test_render_png_of_a_sample_with_overlays(tmp_path):
     img = np.asarray(Image.open(out))
     assert img.shape[0] > 300 and img.shape[1] > 600
     assert len(np.unique(img.reshape(-1, img.shape[2]), axis=0)) > 50  # a colour map, not a blank
+
+
+def _image_of(draw, size=(6, 3), lim=((-100.0, 1100.0), (-100.0, 500.0))):
+    fig = Figure(figsize=size, dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.05, 0.05, 0.9, 0.9))
+    draw(ax)
+    ax.set_xlim(*lim[0])
+    ax.set_ylim(*lim[1])
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
+
+
+def test_raster_disks_match_the_vector_collection_pixel_for_pixel():
+    """The painted disks (Agg) and the same disks as an EllipseCollection give the same picture:
+    the same place (no flip), size and colour, translucency included, apart from rim pixels."""
+    rng = np.random.default_rng(3)
+    n = 300
+    x, y = rng.uniform(0, 1000, n), rng.uniform(0, 400, n)
+    r = rng.uniform(8, 30, n)
+    rgba = np.column_stack([rng.uniform(0, 1, (n, 3)), np.where(rng.uniform(size=n) < 0.2, 0.45, 1.0)])
+    # one big disk at the top left, so a vertical or horizontal flip cannot pass
+    x, y, r = np.r_[x, 80.0], np.r_[y, 380.0], np.r_[r, 60.0]
+    rgba = np.vstack([rgba, el.RED])
+    from cdem_post.render.raster import TrueSizeDisks
+
+    painted = _image_of(lambda ax: ax.add_artist(TrueSizeDisks(x, y, r, rgba)))
+    vector = _image_of(lambda ax: ax.add_collection(TrueSizeDisks(x, y, r, rgba).vector_collection(ax)))
+    diff = np.abs(painted - vector).sum(axis=2)
+    assert (diff < 60).mean() > 0.985
+    ax_px = painted.shape[0]
+    # the big red disk's centre: 15 % from the left, 20 % from the top of the axes box
+    fig = Figure(figsize=(6, 3), dpi=100)
+    ax = fig.add_axes((0.05, 0.05, 0.9, 0.9))
+    ax.set_xlim(-100, 1100)
+    ax.set_ylim(-100, 500)
+    px, py = ax.transData.transform([[80.0, 380.0]])[0]
+    assert np.abs(painted[int(ax_px - py), int(px)] - np.array(el.RED[:3]) * 255).sum() < 10
+
+
+def test_vector_outputs_stay_vector(tmp_path):
+    run = grid_run()
+    fig = Figure(figsize=(4, 3))
+    ax = fig.add_subplot()
+    draw_increment(ax, run, 1)
+    path = tmp_path / "f.svg"
+    fig.savefig(path)
+    text = path.read_text()
+    assert "<image" not in text and text.count("<path") > run[1].x.size  # one path per disk
