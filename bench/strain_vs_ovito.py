@@ -10,7 +10,8 @@ on cdem2D's FTB.txt (42,409 elements) when ../shared/data/FTB.txt is there.
     pip install -e ".[bench]"      # ovito from PyPI (large: ~760 MB with PySide6)
     python bench/strain_vs_ovito.py
 
-Last line: ``speedup_vs_ovito: X`` (OVITO time / ours at 1,000,000 elements; > 1 means faster).
+Times are medians of 5 after a warm call, each side. Last line: ``speedup_vs_ovito: X`` (OVITO time
+/ ours at 1,000,000 elements; > 1 means faster).
 """
 
 from __future__ import annotations
@@ -43,13 +44,15 @@ def packing(n: int, seed: int = 0):
     return X, Y, x, y
 
 
-def best_of(fn, repeat=3):
-    best, out = np.inf, None
+def median_of(fn, repeat=5):
+    """Median wall time of ``repeat`` calls (after one warm call) and the last result."""
+    out = fn()
+    times = []
     for _ in range(repeat):
         t = time.perf_counter()
         out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), out
 
 
 def ours(X, Y, x, y):
@@ -57,7 +60,7 @@ def ours(X, Y, x, y):
     n = X.size
     run = cdem_post.from_arrays([dict(x=X, y=Y, radius=np.full(n, RADIUS), layer=np.ones(n, int)),
                                  dict(x=x, y=y, radius=np.full(n, RADIUS), layer=np.ones(n, int))])
-    return best_of(lambda: strain_arrays(run, 1, 0, frame="lagrangian", cutoff_m=CUTOFF)[2])
+    return median_of(lambda: strain_arrays(run, 1, 0, frame="lagrangian", cutoff_m=CUTOFF)[2])
 
 
 def ovito_pipeline(X, Y, x, y):
@@ -83,16 +86,17 @@ def ovito_pipeline(X, Y, x, y):
     return pipe
 
 
-def run_ovito(X, Y, x, y, repeat=3):
-    """Time pipeline.compute() only: the data collections are built outside the timer, and a fresh
-    pipeline per repeat keeps OVITO's cache from answering."""
-    best, out = np.inf, None
+def run_ovito(X, Y, x, y, repeat=5):
+    """Median time of pipeline.compute() only (after one warm call): the data collections are built
+    outside the timer, and a fresh pipeline per repeat keeps OVITO's cache from answering."""
+    ovito_pipeline(X, Y, x, y).compute()
+    times, out = [], None
     for _ in range(repeat):
         pipe = ovito_pipeline(X, Y, x, y)
         t = time.perf_counter()
         out = pipe.compute()
-        best = min(best, time.perf_counter() - t)
-    return best, out
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), out
 
 
 def main() -> None:
@@ -120,7 +124,7 @@ def main() -> None:
     if os.path.exists(ftb):
         run = cdem_post.open(ftb, use_store=False)
         run[0], run[1]
-        t, res = best_of(lambda: strain_arrays(run, 1, 0)[2])
+        t, res = median_of(lambda: strain_arrays(run, 1, 0)[2])
         print(f"FTB.txt ({len(run[1]):,} elements, Eulerian): ours {t:.4f} s, "
               f"{int((~res['well_conditioned']).sum())} fits flagged")
     print(f"speedup_vs_ovito: {ratio:.2f}")

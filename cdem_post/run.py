@@ -27,12 +27,23 @@ import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
+from numba import njit
+
 from cdem_post.errors import CdemInputError, IdentityError
 from cdem_post.readers import reader_for
 from cdem_post.readers.base import FrameInfo, RawIncrement, Reader
 from cdem_post.store import MAGIC, Store
 
 IDENTITY_MODES = ("strict", "match")
+
+
+@njit(cache=True)
+def _present(x, y, radius):
+    """Finite position and a radius that is not 0, in one pass."""
+    out = np.empty(x.shape[0], np.bool_)
+    for i in range(x.shape[0]):
+        out[i] = np.isfinite(x[i]) and np.isfinite(y[i]) and radius[i] != 0.0
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,8 +133,7 @@ class Increment:
     @cached_property
     def present(self) -> np.ndarray:
         """True for elements that exist in this increment."""
-        r = self.radius
-        m = np.isfinite(self.x) & np.isfinite(self.y) & ~(r == 0)
+        m = _present(self.x, self.y, self.radius)
         m.flags.writeable = False
         return m
 

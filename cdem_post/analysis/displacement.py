@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from numba import njit
 
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Increment, Run
@@ -99,16 +100,26 @@ def paired_positions(run: Run, current: int, reference: int):
     """
     run.check_pair(reference, current)
     cur, ref = run[current], run[reference]
-    n = len(cur)
-    m = min(len(ref), n)
-    x0 = np.full(n, np.nan)
-    y0 = np.full(n, np.nan)
-    x0[:m], y0[:m] = ref.x[:m], ref.y[:m]
-    valid = np.zeros(n, bool)
-    valid[:m] = ref.present[:m] & cur.present[:m]
-    x0[~valid] = np.nan
-    y0[~valid] = np.nan
+    x0, y0, valid = _paired(len(cur), ref.x, ref.y, ref.present, cur.present)
     return cur, ref, x0, y0, valid
+
+
+@njit(cache=True)
+def _paired(n, rx, ry, ref_present, cur_present):
+    """(x0, y0, valid) of :func:`paired_positions` in one pass."""
+    x0 = np.empty(n)
+    y0 = np.empty(n)
+    valid = np.zeros(n, np.bool_)
+    m = min(rx.shape[0], n)
+    for i in range(n):
+        if i < m and ref_present[i] and cur_present[i]:
+            valid[i] = True
+            x0[i] = rx[i]
+            y0[i] = ry[i]
+        else:
+            x0[i] = np.nan
+            y0[i] = np.nan
+    return x0, y0, valid
 
 
 def displacement_arrays(run: Run, current, reference="total", lag: int = DEFAULT_LAG):

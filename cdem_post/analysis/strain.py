@@ -45,7 +45,7 @@ from numba import njit, prange
 
 from cdem_post.analysis.displacement import (element_columns, paired_positions, resolve_index,
                                              resolve_reference)
-from cdem_post.shared.cells import cell_list
+from cdem_post.shared.cells import cell_list, masked_bounds
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
 
@@ -122,29 +122,27 @@ def _finite_strain(a, b, c, d, eulerian, out, i):
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
-def _strain_kernel(px, py, ux, uy, start, order, cutoff, nx, ny, min_count, eulerian):
-    """Fit every element of the cell list and derive its strain; returns (len(QUANTITIES), n).
+def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count, eulerian, out, sorted_):
+    """Fit every element of the cell list and derive its strain into ``out`` (len(QUANTITIES), n).
 
     Elements are visited cell by cell (in parallel over cells) with cell-sorted copies of the
-    arrays, so neighbours are read from contiguous memory. Sums are taken relative to the
-    element itself so that large coordinates and uniform translations cost no precision. Each
-    element writes only its own output row.
+    arrays (``sorted_``, (4, len(order)) scratch), so neighbours are read from contiguous memory.
+    Sums are taken relative to the element itself so that large coordinates and uniform
+    translations cost no precision. Each element writes only its own output column; every entry
+    of ``out`` is written exactly once. (The caller allocates both arrays with numpy, whose large
+    allocations ask the kernel for huge pages: half the page-fault time of allocating them here.)
     """
     n = px.shape[0]
-    out = np.empty((20, n))  # every entry is written exactly once below
     m = order.shape[0]
-    listed = np.zeros(n, np.bool_)
-    for k in range(m):
-        listed[order[k]] = True
     for i in prange(n):
-        if not listed[i]:
+        if not use[i]:
             for q in range(20):
                 out[q, i] = np.nan
             out[18, i] = 0.0
-    sx = np.empty(m)
-    sy = np.empty(m)
-    su = np.empty(m)
-    sv = np.empty(m)
+    sx = sorted_[0]
+    sy = sorted_[1]
+    su = sorted_[2]
+    sv = sorted_[3]
     for k in prange(m):
         j = order[k]
         sx[k] = px[j]
@@ -172,27 +170,28 @@ def _strain_kernel(px, py, ux, uy, start, order, cutoff, nx, ny, min_count, eule
             muy = 0.0
             mvx = 0.0
             mvy = 0.0
+            gx0 = max(cx - 1, 0)
+            gx1 = min(cx + 1, nx - 1)
             for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    c = gy * nx + gx
-                    for kk in range(start[c], start[c + 1]):
-                        dx = sx[kk] - xi
-                        dy = sy[kk] - yi
-                        if dx * dx + dy * dy < r2:
-                            du = su[kk] - ui
-                            dv = sv[kk] - vi
-                            s += 1.0
-                            mx += dx
-                            my += dy
-                            mxx += dx * dx
-                            mxy += dx * dy
-                            myy += dy * dy
-                            mu += du
-                            mv += dv
-                            mux += du * dx
-                            muy += du * dy
-                            mvx += dv * dx
-                            mvy += dv * dy
+                # cells gx0..gx1 of a row are consecutive in the cell order: one contiguous range
+                for kk in range(start[gy * nx + gx0], start[gy * nx + gx1 + 1]):
+                    dx = sx[kk] - xi
+                    dy = sy[kk] - yi
+                    if dx * dx + dy * dy < r2:
+                        du = su[kk] - ui
+                        dv = sv[kk] - vi
+                        s += 1.0
+                        mx += dx
+                        my += dy
+                        mxx += dx * dx
+                        mxy += dx * dy
+                        myy += dy * dy
+                        mu += du
+                        mv += dv
+                        mux += du * dx
+                        muy += du * dy
+                        mvx += dv * dx
+                        mvy += dv * dy
             i = order[k]
             out[18, i] = s
             if s < min_count:
@@ -259,21 +258,22 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
     if not np.isfinite(cutoff) or cutoff <= 0:
         raise CdemInputError(f"strain cutoff {cutoff!r} m: expected a positive distance")
     n = px.size
-    if not use.any():
+    x0, y0, x1, y1, count = masked_bounds(px, py, use)
+    if count == 0:
         out = np.full((_NQ, n), np.nan)
         out[18] = 0
     else:
-        x0, y0 = float(px[use].min()), float(py[use].min())
-        span_x = float(px[use].max()) - x0
-        span_y = float(py[use].max()) - y0
+        span_x = x1 - x0
+        span_y = y1 - y0
         nx = max(int(span_x / cutoff) + 1, 1)
         ny = max(int(span_y / cutoff) + 1, 1)
         if nx * ny > 4 * n + 1_000_000:
             raise CdemInputError(f"strain cutoff {cutoff} m is tiny for a {span_x:.0f} x {span_y:.0f} m "
                                  "assembly; give the cutoff in metres (2 x the maximum radius)")
         start, order = cell_list(px, py, use, x0, y0, float(cutoff), nx, ny)
-        out = _strain_kernel(px, py, ux, uy, start, order, float(cutoff), nx, ny, int(min_count),
-                             frame == "eulerian")
+        out = np.empty((_NQ, n))
+        _strain_kernel(px, py, ux, uy, use, start, order, float(cutoff), nx, ny, int(min_count), frame == "eulerian",
+                       out, np.empty((4, order.size)))
     cols = {name: out[j] for j, name in enumerate(QUANTITIES)}
     cols["neighbours"] = cols["neighbours"].astype(np.int32)
     return cols

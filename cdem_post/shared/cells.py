@@ -30,3 +30,25 @@ def cell_list(x, y, active, x0, y0, cell, nx, ny):
             order[fill[c]] = i
             fill[c] += 1
     return start, order
+
+
+@njit(cache=True)
+def masked_bounds(x, y, mask):
+    """(x_min, y_min, x_max, y_max, count) of the masked points, in one pass (no temporaries)."""
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    count = 0
+    for i in range(x.shape[0]):
+        if mask[i]:
+            count += 1
+            if x[i] < x0:
+                x0 = x[i]
+            if x[i] > x1:
+                x1 = x[i]
+            if y[i] < y0:
+                y0 = y[i]
+            if y[i] > y1:
+                y1 = y[i]
+    return x0, y0, x1, y1, count
