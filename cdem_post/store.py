@@ -176,7 +176,7 @@ def _write_blocks(fh, start: int, arrays: list[np.ndarray], entries: list[dict],
     pos = start
     prev_entry, prev_cols = previous if previous is not None else (None, [])
     for arr, e in zip(arrays, entries):
-        arr = np.ascontiguousarray(arr, dtype="<f8")
+        arr = np.asarray(arr, dtype="<f8")  # parsed increments are column-major: columns copy-free
         names = list(e["columns"])
         prev_names = list(prev_entry["columns"]) if prev_entry is not None else []
         blocks, cols = [], []

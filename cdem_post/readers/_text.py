@@ -191,7 +191,7 @@ def parse_lines(buf, body_start, ncols, cls):
 
     Returns
     -------
-    out : (nlines, ncols) float64
+    out : (nlines, ncols) float64, column-major (Fortran order)
     kinds : (nlines,) int8
         BLANK, COMMENT or DATA; only DATA rows of ``out`` are meaningful.
     nfound : (nlines,) int32
@@ -219,7 +219,8 @@ def parse_lines(buf, body_start, ncols, cls):
         counts[c + 1] = k
     first = np.cumsum(counts)
     nlines = first[nchunks]
-    out = np.empty((nlines, ncols), np.float64)
+    # column-major: each column is contiguous, so the store and the Increment take it without a copy
+    out_t = np.empty((ncols, nlines), np.float64)
     kinds = np.zeros(nlines, np.int8)
     nfound = np.zeros(nlines, np.int32)
     bad = np.full(nlines, -1, np.int32)
@@ -261,9 +262,9 @@ def parse_lines(buf, body_start, ncols, cls):
                 else:
                     status, value, pos = _scan_number(buf, t0, n, cls)
                     if status == _OK:
-                        out[row, col] = value
+                        out_t[col, row] = value
                     else:
-                        out[row, col] = np.nan
+                        out_t[col, row] = np.nan
                         if status == _SLOW:
                             slow[row] += 1
                         elif bad[row] < 0:
@@ -273,10 +274,10 @@ def parse_lines(buf, body_start, ncols, cls):
             kinds[row] = kind
             nfound[row] = col
             for j in range(col, ncols):
-                out[row, j] = np.nan
+                out_t[j, row] = np.nan
             row += 1
             p = pos + 1
-    return out, kinds, nfound, bad, slow, starts, ends
+    return out_t.T, kinds, nfound, bad, slow, starts, ends
 
 
 @njit(cache=True)
@@ -337,7 +338,7 @@ def parse_body(buf: np.ndarray, body_start: int, ncols: int):
         rows = np.flatnonzero(slow).astype(np.int64)
         slots, where = collect_slow(buf, starts, ends, ncols, rows, nslow, SEPARATORS, BYTE_CLASSES)
         values = slots.view(f"S{SLOW_TOKEN_BYTES}").ravel().astype(np.float64)
-        out.reshape(-1)[where] = values
+        out[where // ncols, where % ncols] = values  # flat row-major indices into the column-major array
     return out, kinds, nfound, bad
 
 

@@ -151,7 +151,7 @@ def _first_bad_core(values):
 
 def check_core(values: np.ndarray, path: str, body_lines: np.ndarray | None) -> None:
     """Layers must be whole numbers and radii non-negative (or NaN when unknown)."""
-    r, what = _first_bad_core(np.ascontiguousarray(values))
+    r, what = _first_bad_core(values)
     if r < 0:
         return
     line = None if body_lines is None else int(body_lines[r])
