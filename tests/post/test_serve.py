@@ -110,7 +110,7 @@ COUNTER = "() => { const d = window.Bokeh && Bokeh.documents[0]; const c = d && 
 def open_page(browser, server):
     page = browser.new_page(viewport={"width": 1500, "height": 1100})
     page.goto(server.base + "/" + server.query)
-    page.wait_for_function(f"() => ({DRAWN})(0) > 0", timeout=30_000)
+    page.wait_for_function(f"() => ({DRAWN})(0) > 0", timeout=60_000)  # generous: CI shares 2 cores
     return page
 
 
@@ -156,13 +156,16 @@ def test_stop_button_stops_a_real_engine_run_and_resume_finishes_it(tmp_path, br
     sets = ["width=3", "height=1.5", "unit_scaling=100", "total_time=6000", "equilibration_time=15",
             "display_interval=5", "cohesion=2e7"]
     engine = [sys.executable, "-c", "import sys; from cdem_engine.cli import main; sys.exit(main())", "run",
-              "--out", str(folder), "--no-progress", *sum((["--set", s] for s in sets), [])]
+              "--out", str(folder), "--no-progress", "--threads", "1", *sum((["--set", s] for s in sets), [])]
+    # one engine thread: the other core serves the page and runs the browser (CI has two)
     proc = subprocess.Popen(engine, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     server = Server(root)
     try:
-        deadline = time.time() + 60
+        deadline = time.time() + 180  # the engine may compile its kernels first (a cold numba cache)
         while time.time() < deadline and not any(r["name"] == "live" and r["increments"] >= 3 for r in server.runs()):
+            assert proc.poll() is None, proc.stdout.read()
             time.sleep(0.2)
+        assert any(r["name"] == "live" and r["increments"] >= 3 for r in server.runs()), "the engine wrote no increments"
         page = open_page(browser, server)
         select_rows(page, "live")
         stop = page.get_by_role("button", name="stop run")
