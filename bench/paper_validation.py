@@ -4,7 +4,8 @@ Runs, each once (a finished run folder with the same runtime is reused; --fresh 
 
 - Fig. 4A: biaxial tests of the default material (1000 m, default radii, mu 0.25, C0 5e9 N, first
   slip on) at 0, 5, 10, 15 and 20 MPa, 800 / 2220 s to axial strain 0.2 -> C, phi;
-- the same with half radii (1600 / 4440 s), and at 200 m unit scaling with C0 = 1e7 N (Eq. 5
+- the same with first slip off (the mode of the extensional set-ups), with half radii (1600 / 4440 s),
+  and at 200 m unit scaling with C0 = 1e7 N (Eq. 5
   constants; the same number of equilibration steps as Fig. 4A, deformation to axial strain 0.2);
 - the repose test (10 x 5 units, 6000 s, the right wall removed) -> repose angle;
 - Fig. 7: the scenarios normal-fault (30 degrees), reverse-fault (50 degrees), caldera, detachment
@@ -37,6 +38,7 @@ BIAXIAL = ["boundary=biaxial", "gravity=0", "calculate_stress=true", "wall_frict
 #: the paper's figures (Cardozo & Hardy 2023) as BRIEF §3 and the issue give them
 PAPER = {
     "fig4a": "C ≈ 4 MPa, φ ≈ 34°; 2,121 elements",
+    "fig4a_first_slip_off": "not given (the paper calibrates with first slip on)",
     "fig4a_half": "not given in our sources",
     "fig4b_200m": "not given in our sources",
     "repose": "close to the biaxial φ",
@@ -56,6 +58,10 @@ def cases() -> dict[str, list[tuple[str, str, list[str]]]]:
     out: dict[str, list] = {}
     out["fig4a"] = [(f"fig4a_P{p}", "biaxial", BIAXIAL + ["total_time=2220", "equilibration_time=800",
                                                           f"confining_pressure={p * 1e6:g}"]) for p in PRESSURES_MPA]
+    # the extensional set-ups run with first slip off: the same calibration in that mode
+    out["fig4a_first_slip_off"] = [(f"fig4a_fso_P{p}", "biaxial",
+                                    BIAXIAL + ["total_time=2220", "equilibration_time=800", "first_slip=false",
+                                               f"confining_pressure={p * 1e6:g}"]) for p in PRESSURES_MPA]
     out["fig4a_half"] = [(f"fig4a_half_P{p}", "biaxial", BIAXIAL + ["half_radii=true", "total_time=4440",
                                                                     "equilibration_time=1600",
                                                                     f"confining_pressure={p * 1e6:g}"])
@@ -191,8 +197,14 @@ def main(argv=None) -> int:
         else:
             entry.update(structure(folders[0], args.figures, g))
         results[g] = entry
-    with open(os.path.join(args.out, "validation.json"), "w") as fh:
-        json.dump(results, fh, indent=1, default=float)
+    path = os.path.join(args.out, "validation.json")
+    merged = {}
+    if os.path.exists(path):  # --only updates its groups and keeps the others
+        with open(path) as fh:
+            merged = json.load(fh)
+    merged.update(results)
+    with open(path, "w") as fh:
+        json.dump(merged, fh, indent=1, default=float)
     print(f"\n{len(jobs)} runs in {time.perf_counter() - t0:.0f} s (reused where finished); figures in {args.figures}\n")
     print("| set-up | paper | ours | elements (free + walls) | wall time (s, 1 thread) |")
     print("|---|---|---|---|---|")
