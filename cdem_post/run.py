@@ -140,7 +140,7 @@ class Increment:
     @cached_property
     def is_wall(self) -> np.ndarray:
         """True for wall (boundary) elements (layer <= 0)."""
-        m = self.layer <= 0
+        m = self.arrays[3] <= 0  # layers are whole numbers (the readers check): no int copy needed
         m.flags.writeable = False
         return m
 

@@ -319,10 +319,22 @@ def strain_arrays(run: Run, current=-1, reference="total", frame: str = "euleria
     ux, uy = cur.x - x0, cur.y - y0
     px, py = (cur.x, cur.y) if frame == "eulerian" else (x0, y0)
     out = fit_strain(px, py, ux, uy, use, cutoff_m, frame)
-    ok = np.isfinite(out["dudx"])
-    out["valid"] = ok
-    out["well_conditioned"] = ok & (out["condition_number"] <= max_condition) & (out["jacobian"] > 0)
+    out["valid"], out["well_conditioned"] = _fit_flags(out["dudx"], out["condition_number"], out["jacobian"],
+                                                       float(max_condition))
     return cur, ref, out
+
+
+@njit(cache=True)
+def _fit_flags(dudx, condition, jacobian, max_condition):
+    """valid (a finite fit) and well_conditioned (valid, condition <= max_condition, jacobian > 0)."""
+    n = dudx.shape[0]
+    valid = np.empty(n, np.bool_)
+    well = np.empty(n, np.bool_)
+    for i in range(n):
+        ok = np.isfinite(dudx[i])
+        valid[i] = ok
+        well[i] = ok and condition[i] <= max_condition and jacobian[i] > 0.0
+    return valid, well
 
 
 def strain(run: Run, current=-1, reference="total", frame: str = "eulerian", cutoff_m: float | None = None,
