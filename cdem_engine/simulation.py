@@ -355,7 +355,7 @@ class Simulation:
     def remove_lost(self) -> int:
         """Elements that left the model — fell below its lowest wall by more than the model's height, over
         a wall with nothing under them — are removed like eroded ones (row kept, radius 0), so none falls
-        forever; returns how many (``lost_elements`` counts them all)."""
+        forever; returns how many (run_complete.txt counts every removed element)."""
         free = ~self.wall & self.active
         floor = float(self.y[self.wall & self.active].min()) - self.d.height_m
         lost = free & (self.y < floor)
@@ -364,7 +364,6 @@ class Simulation:
         self.active[lost] = False
         self.radius[lost] = 0.0
         self.vx[lost] = self.vy[lost] = 0.0
-        self.lost = getattr(self, "lost", 0) + int(lost.sum())
         self._rebuild()
         return int(lost.sum())
 
@@ -443,10 +442,8 @@ class Simulation:
         free = ~self.wall
         write_assembly(os.path.join(self.folder, ASSEMBLY_FILE), self.x[free], self.y[free], self.radius[free],
                        f"the assembly of this run, from {self.assembly_source}")
-        for marker in (writers.COMPLETE_MARKER, writers.FAILED_MARKER, writers.STOPPED_MARKER, writers.STOP_REQUEST):
-            path = os.path.join(self.folder, marker)
-            if os.path.exists(path):
-                os.unlink(path)
+        writers.remove_markers(self.folder, writers.COMPLETE_MARKER, writers.FAILED_MARKER, writers.STOPPED_MARKER,
+                               writers.STOP_REQUEST)
 
     def write_increment(self) -> str:
         cols = {"x": self.x, "y": self.y, "radius": np.where(self.active, self.radius, 0.0), "layer": self.layer}
@@ -542,9 +539,7 @@ class Simulation:
             if resume:
                 self.initialise(write=False)
                 self.load_checkpoint()
-                for marker in (writers.STOPPED_MARKER, writers.STOP_REQUEST):
-                    if os.path.exists(os.path.join(self.folder, marker)):
-                        os.unlink(os.path.join(self.folder, marker))
+                writers.remove_markers(self.folder, writers.STOPPED_MARKER, writers.STOP_REQUEST)
             else:
                 self.initialise()
             self._loop(progress, on_increment)

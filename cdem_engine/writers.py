@@ -105,3 +105,11 @@ def write_failed(folder: str | os.PathLike, reason: str) -> str:
 
 def write_stopped(folder: str | os.PathLike, message: str) -> str:
     return atomic_write(os.path.join(folder, STOPPED_MARKER), message.rstrip() + "\n")
+
+
+def remove_markers(folder: str | os.PathLike, *names: str) -> None:
+    """Delete those marker files of ``folder`` that exist."""
+    for name in names:
+        path = os.path.join(folder, name)
+        if os.path.exists(path):
+            os.unlink(path)
