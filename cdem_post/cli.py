@@ -78,6 +78,13 @@ def add_increment_options(p, reference=True, frame=False):
                        help="positions of the current increment (eulerian, default) or of the reference")
 
 
+def add_sigma_3_option(p) -> None:
+    # calibration.SIGMA_3_CHOICES, spelled out: importing that module (scipy.stats) would slow every command
+    p.add_argument("--sigma-3", choices=("confining", "measured"), default="confining",
+                   help="sigma_3 at failure: the applied confining pressure (default, as the paper) or the "
+                        "measured lateral stress of the sample")
+
+
 def add_animation_options(p) -> None:
     from cdem_post.render.figure import COLOR_CHOICES
 
@@ -166,9 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
             "friction angle phi.")
     p.add_argument("folders", nargs="+", help="biaxial run folders")
     p.add_argument("--out", required=True, help="folder for the tables and plots (created)")
-    p.add_argument("--sigma-3", choices=["confining", "measured"], default="confining",
-                   help="sigma_3 at failure: the applied confining pressure (default, as the paper) or the "
-                        "measured lateral stress of the sample")
+    add_sigma_3_option(p)
     add_reader_options(p)
     p.set_defaults(func=cmd_biaxial)
 
@@ -212,7 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("paths", nargs="+", help="two or more run folders or stores")
     p.add_argument("--out", required=True, help=".png (last frame), .gif or .mp4 file")
     add_animation_options(p)
-    p.add_argument("--by", choices=["displacement", "increment"], default="displacement",
+    from cdem_post.render.compare import BY_CHOICES
+
+    p.add_argument("--by", choices=BY_CHOICES, default=BY_CHOICES[0],
                    help="what links the runs' frames (default displacement)")
     p.set_defaults(func=cmd_compare)
 
@@ -230,7 +237,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=8050, help="port (default 8050)")
     p.add_argument("--poll", type=float, default=1.0, help="seconds between looks at the folders (default 1)")
     p.add_argument("--token", help="the token another --host requires (default: a new random one)")
-    p.add_argument("--backend", choices=["webgl", "canvas"], default="webgl",
+    from cdem_post.serve.app import BACKENDS
+
+    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
                    help="draw with WebGL (default; fluid with a GPU) or the 2-D canvas (faster in a browser "
                         "without GPU, e.g. headless)")
     p.set_defaults(func=cmd_serve)
@@ -289,9 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
             "uncertainty, the repose angle, in one page.")
     p.add_argument("sweep_dir", help="folder of run folders (cdem-engine sweep --preset biaxial-calibration)")
     p.add_argument("--out", help="folder for the page and tables (default SWEEP_DIR/calibration)")
-    p.add_argument("--sigma-3", choices=["confining", "measured"], default="confining",
-                   help="sigma_3 at failure: the applied confining pressure (default, as the paper) or the "
-                        "measured lateral stress of the sample")
+    add_sigma_3_option(p)
     p.set_defaults(func=cmd_calibrate)
     return ap
 

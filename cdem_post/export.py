@@ -69,26 +69,29 @@ def format_sspx(table: pd.DataFrame, layout: str) -> str:
     return (row * values.shape[0]) % tuple(values.ravel().tolist())
 
 
+def _in_existing_folder(path) -> str:
+    """The absolute path, after checking that the folder it goes into exists."""
+    path = os.path.abspath(os.fspath(path))
+    folder = os.path.dirname(path)
+    if not os.path.isdir(folder):
+        raise CdemInputError("the folder to write into does not exist", folder)
+    return path
+
+
 def export_sspx(run: Run, path, current=-1, reference="total", layout: str = "points",
                 frame: str = "eulerian", include_walls: bool = False, lag: int = 5) -> ExportResult:
     """Write an SSPX table (atomically); returns what was written and what was left out."""
     table, absent, walls = sspx_table(run, current, reference, layout, frame, include_walls, lag)
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise CdemInputError("the folder to write into does not exist", folder)
+    path = _in_existing_folder(path)
     atomic_write(path, format_sspx(table, layout))
-    return ExportResult(path=os.path.abspath(path), rows=len(table), skipped_absent=absent, skipped_walls=walls)
+    return ExportResult(path=path, rows=len(table), skipped_absent=absent, skipped_walls=walls)
 
 
 def write_csv(df: pd.DataFrame, path) -> str:
     """Write a DataFrame as CSV atomically (full precision); returns the absolute path."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise CdemInputError("the folder to write into does not exist", folder)
+    path = _in_existing_folder(path)
     atomic_write(path, df.to_csv(index=False, float_format="%.12g"))
-    return os.path.abspath(path)
+    return path
 
 
 # -- ParaView and OVITO: VTK time series and LAMMPS text dumps ------------------------------------
@@ -199,10 +202,8 @@ class _present_frames:
 
 
 def _writable_folder(folder: str) -> str:
-    folder = os.path.abspath(folder)
-    parent = os.path.dirname(folder)
-    if not os.path.isdir(parent):
-        raise CdemInputError("the folder to write into does not exist", parent)
+    """``folder`` (absolute), created inside an existing parent."""
+    folder = _in_existing_folder(folder)
     os.makedirs(folder, exist_ok=True)
     return folder
 
@@ -274,10 +275,9 @@ def format_dump_frame(timestep: int, x, y, data: dict[str, np.ndarray], box) -> 
     header = (f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS ff ff pp\n"
               f"{xlo:.6f} {xhi:.6f}\n{ylo:.6f} {yhi:.6f}\n-0.5 0.5\n"
               f"ITEM: ATOMS id type x y z radius is_wall {' '.join(extra)}\n")
-    cols = [data["id"], data["layer"], x, y, np.zeros(n), data["radius_m"], data["is_wall"]] + [data[k] for k in extra]
-    fmt = "%d %d %.6f %.6f 0 %.6f %d" + "".join(" %.10g" for _ in extra) + "\n"
-    body = np.column_stack([np.asarray(c, dtype=np.float64) for c in cols[:4]] + [np.asarray(c, dtype=np.float64)
-                                                                                  for c in cols[5:]])
+    cols = [data["id"], data["layer"], x, y, data["radius_m"], data["is_wall"]] + [data[k] for k in extra]
+    fmt = "%d %d %.6f %.6f 0 %.6f %d" + "".join(" %.10g" for _ in extra) + "\n"  # z = 0 written as a literal
+    body = np.column_stack([np.asarray(c, dtype=np.float64) for c in cols])
     rows = (fmt * n) % tuple(body.ravel().tolist()) if n else ""
     return header + rows
 
@@ -293,10 +293,7 @@ def to_dump(run: Run, path, increments="all", reference="total", quantities=None
     frame; the others keep their ids. The box is the bounding box of every exported frame. Written
     atomically; returns what was written.
     """
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise CdemInputError("the folder to write into does not exist", folder)
+    path = _in_existing_folder(path)
     indices = _selection(run, increments)
     names = _quantity_names(run, quantities)
     lo = np.array([np.inf, np.inf])
@@ -315,4 +312,4 @@ def to_dump(run: Run, path, increments="all", reference="total", quantities=None
         step = int(inc.step) if inc.step is not None else int(inc.number)
         texts.append(format_dump_frame(step, inc.x[keep], inc.y[keep], data, box))
     atomic_write(path, "".join(texts))
-    return SeriesResult(paths=[os.path.abspath(path)], increments=indices, time_axis="step", absent=frames.absent)
+    return SeriesResult(paths=[path], increments=indices, time_axis="step", absent=frames.absent)

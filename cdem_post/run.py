@@ -25,9 +25,8 @@ from functools import cached_property
 
 import numpy as np
 import pandas as pd
-from scipy.spatial import cKDTree
-
 from numba import njit
+from scipy.spatial import cKDTree
 
 from cdem_post.errors import CdemInputError, IdentityError
 from cdem_post.readers import reader_for

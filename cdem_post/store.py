@@ -116,24 +116,18 @@ class Store:
     def column(self, i: int, j: int) -> np.ndarray:
         """Column ``j`` of increment ``i`` (a read-only memory map, no copy)."""
         e = self.entries[i]
-        return self._block(e["blocks"][j], e["shape"][0])
+        rows = e["shape"][0]
+        return self._block(e["blocks"][j], rows) if rows else np.empty(0)
 
     def columns(self, i: int) -> tuple[np.ndarray, ...]:
         """Every column of increment ``i`` (read-only memory maps, no copy)."""
-        e = self.entries[i]
-        rows = e["shape"][0]
-        if rows == 0:
-            return tuple(np.empty(0) for _ in e["blocks"])
-        return tuple(self._block(offset, rows) for offset in e["blocks"])
+        return tuple(self.column(i, j) for j in range(len(self.entries[i]["blocks"])))
 
     def array(self, i: int) -> np.ndarray:
         """The (rows, columns) float64 matrix of increment ``i``, assembled from its column blocks."""
-        e = self.entries[i]
-        rows, ncols = e["shape"]
-        out = np.empty((rows, ncols))
-        if rows:
-            for j, offset in enumerate(e["blocks"]):
-                out[:, j] = self._block(offset, rows)
+        out = np.empty(tuple(self.entries[i]["shape"]))
+        for j, col in enumerate(self.columns(i)):
+            out[:, j] = col
         return out
 
     def live_bytes(self, upto: int | None = None) -> int:

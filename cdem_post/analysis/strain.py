@@ -226,7 +226,6 @@ def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count,
             cvy = mvy / s - mv * my
             _finite_strain(cux * ixx + cuy * ixy, cux * ixy + cuy * iyy, cvx * ixx + cvy * ixy,
                            cvx * ixy + cvy * iyy, eulerian, out, i)
-    return out
 
 
 def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",

@@ -25,8 +25,18 @@ from cdem_post.run import Run
 BY_CHOICES = ("displacement", "increment")
 
 
-def _displacements(run: Run) -> np.ndarray:
-    return np.array([np.nan if inc.displacement is None else float(inc.displacement) for inc in run])
+def displacements(run: Run, n: int | None = None) -> np.ndarray:
+    """The boundary displacement of the first ``n`` (default all) increments; NaN where a header has none."""
+    n = len(run) if n is None else n
+    return np.array([np.nan if run[i].displacement is None else float(run[i].displacement) for i in range(n)])
+
+
+def nearest_increment(disp: np.ndarray, target, k: int) -> int:
+    """The increment whose displacement (of ``disp``) is closest to ``target``; the k-th (at most the last)
+    when the target or every displacement is unknown."""
+    if target is None or np.isnan(target) or not np.isfinite(disp).any():
+        return min(k, disp.size - 1)
+    return int(np.nanargmin(np.abs(disp - target)))
 
 
 def aligned_frames(runs: list[Run], by: str = "displacement") -> list[list[int]]:
@@ -36,20 +46,11 @@ def aligned_frames(runs: list[Run], by: str = "displacement") -> list[list[int]]
     if by == "increment":
         n = max(len(r) for r in runs)
         return [[min(k, len(r) - 1) for r in runs] for k in range(n)]
-    disp = [_displacements(r) for r in runs]
+    disp = [displacements(r) for r in runs]
     if any(np.isnan(d).all() for d in disp):
         raise CdemInputError("a run gives no displacement in its headers: compare --by increment")
     clock = max(disp, key=lambda d: np.count_nonzero(np.isfinite(d)))
-    frames = []
-    for k, target in enumerate(clock):
-        row = []
-        for d in disp:
-            if np.isnan(target):
-                row.append(min(k, d.size - 1))
-            else:
-                row.append(int(np.nanargmin(np.abs(d - target))))
-        frames.append(row)
-    return frames
+    return [[nearest_increment(d, target, k) for d in disp] for k, target in enumerate(clock)]
 
 
 def compare(runs: list[Run], path, color: str = "layer", reference="total", by: str = "displacement",

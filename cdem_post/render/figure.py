@@ -45,6 +45,19 @@ def quantity(run: Run, current: int, reference, name: str) -> np.ndarray:
     raise CdemInputError(f"--color {name!r}: expected one of {', '.join(COLOR_CHOICES)}")
 
 
+def element_colors(run: Run, inc, color: str = "layer", reference="total", norm=None, band_layers: int = 2,
+                   highlight=None):
+    """(rgba, cmap, norm): one colour per element of increment ``inc`` of ``run``, by cdem's layer bands
+    (cmap and norm None) or by a quantity of :data:`COLOR_CHOICES` through its colour map (``norm``
+    given, or fitted to the values)."""
+    if color == "layer":
+        return el.layer_colors(inc, run.parameters, band_layers, highlight), None, None
+    values = quantity(run, inc.index, reference, color)
+    cmap, auto = el.quantity_norm(color, values)
+    norm = norm or auto
+    return el.value_colors(inc, values, cmap, norm), cmap, norm
+
+
 def draw_increment(ax, run: Run, current=-1, color: str = "layer", reference="total", vectors: bool = False,
                    extension_axes: bool = False, stress_axes: bool = False, highlight=None, band_layers: int = 2,
                    norm=None, with_scale_bar: bool = True) -> Scene:
@@ -61,14 +74,9 @@ def draw_increment(ax, run: Run, current=-1, color: str = "layer", reference="to
     i = resolve_index(run, current)
     inc = run[i]
     params = run.parameters
+    fc, cmap, norm = element_colors(run, inc, color, reference, norm, band_layers, highlight)
     mappable = None
-    if color == "layer":
-        fc = el.layer_colors(inc, params, band_layers, highlight)
-    else:
-        values = quantity(run, i, reference, color)
-        cmap, auto = el.quantity_norm(color, values)
-        norm = norm or auto
-        fc = el.value_colors(inc, values, cmap, norm)
+    if cmap is not None:
         import matplotlib.cm as cm
 
         mappable = cm.ScalarMappable(norm=norm, cmap=cmap)

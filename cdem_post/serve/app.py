@@ -19,7 +19,8 @@ from __future__ import annotations
 import numpy as np
 
 from cdem_post.render import elements as el
-from cdem_post.render.figure import quantity
+from cdem_post.render.compare import displacements, nearest_increment
+from cdem_post.render.figure import element_colors, quantity
 from cdem_post.shared.markers import request_stop
 
 COLORS = ("layer", "displacement", "gamma_max", "uplift", "sigma_1")
@@ -39,12 +40,7 @@ def element_data(run, index: int, color: str, reference: str, norm=None) -> dict
 
     float32 for drawing (a millimetre at 50 km) halves what goes over the websocket."""
     inc = run[index]
-    if color == "layer":
-        rgba = el.layer_colors(inc, run.parameters)
-    else:
-        values = quantity(run, index, reference, color)
-        cmap, auto = el.quantity_norm(color, values)
-        rgba = el.value_colors(inc, values, cmap, norm or auto)
+    rgba, _, _ = element_colors(run, inc, color, reference, norm)
     keep = inc.present
     return {"x": np.asarray(inc.x[keep], np.float32), "y": np.asarray(inc.y[keep], np.float32),
             "r": np.asarray(inc.radius[keep], np.float32), "color": rgba_uint32(rgba[keep])}
@@ -100,14 +96,7 @@ def make_document(doc, registry, backend: str = "webgl") -> None:
         if link.active == 0 or len(runs) == 1:
             return [min(k, c - 1) for c in counts]
         target = runs[clock][k].displacement
-        out = []
-        for r, c in zip(runs, counts):
-            if target is None:
-                out.append(min(k, c - 1))
-                continue
-            d = np.array([np.nan if r[i].displacement is None else r[i].displacement for i in range(c)])
-            out.append(int(np.nanargmin(np.abs(d - target))) if np.isfinite(d).any() else min(k, c - 1))
-        return out
+        return [nearest_increment(displacements(r, c), target, k) for r, c in zip(runs, counts)]
 
     def build_panels() -> None:
         names = selected_names()

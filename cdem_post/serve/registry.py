@@ -15,12 +15,14 @@ and the page refer to runs by name only, so nothing from a request reaches the f
 
 from __future__ import annotations
 
+import fnmatch
 import os
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 from cdem_post.errors import CdemInputError
+from cdem_post.readers.cdem2d import DEFAULT_PATTERN, PARAMETERS_FILE, RUNTIME_FILE
 from cdem_post.shared.markers import run_status
 
 
@@ -44,12 +46,13 @@ class RunRow:
 
 
 def is_run_folder(path: str) -> bool:
+    """A folder with increment files (cdem2D's names), a summary or a runtime file."""
     try:
         names = os.listdir(path)
     except OSError:
         return False
-    return any(n.startswith("modelresults") for n in names) or "model_parameters.txt" in names or \
-        "runtime.txt" in names
+    return any(fnmatch.fnmatch(n, DEFAULT_PATTERN) for n in names) or PARAMETERS_FILE in names or \
+        RUNTIME_FILE in names
 
 
 @dataclass
@@ -100,7 +103,7 @@ class Registry:
     def update(self) -> None:
         """One pass: find runs, import what is complete, refresh every row."""
         for name, folder in self.names_for(self.folders()).items():
-            row = RunRow(**asdict(self.rows[name])) if name in self.rows else RunRow(name=name, path=folder)
+            row = replace(self.rows[name]) if name in self.rows else RunRow(name=name, path=folder)
             try:
                 self._refresh(row, folder)
                 row.error = None
@@ -133,10 +136,10 @@ class Registry:
             row.version += 1
         run = watcher.run
         row.status = run_status(folder)
-        self._check_pending(watcher, 0 if run is None else (run.stored if run.store is not None else 0))
+        n = run.stored if run is not None and run.store is not None else 0
+        self._check_pending(watcher, n)
         if run is None:  # no complete increment yet
             return
-        n = run.stored if run.store is not None else 0
         row.increments = n
         if n:
             last = run[n - 1]
@@ -209,12 +212,12 @@ class Registry:
 
     def snapshot(self) -> list[RunRow]:
         with self._lock:
-            return [RunRow(**asdict(r)) for r in self.rows.values()]
+            return [replace(r) for r in self.rows.values()]
 
     def row(self, name: str) -> RunRow | None:
         with self._lock:
             r = self.rows.get(name)
-            return None if r is None else RunRow(**asdict(r))
+            return None if r is None else replace(r)
 
     # -- the thread -----------------------------------------------------------------------------
     def start(self) -> None:

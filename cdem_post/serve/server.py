@@ -78,6 +78,13 @@ def make_server(paths, host: str = "127.0.0.1", port: int = 8050, poll: float = 
         def check_xsrf_cookie(self):  # the API is for scripts; the token (when any) protects it
             pass
 
+        def served_row(self, name):
+            """The row of a served run by its name in the URL; 404 for any other name."""
+            row = registry.row(unquote(name))
+            if row is None:
+                raise web.HTTPError(404)
+            return row
+
         def write_json(self, obj, status: int = 200):
             self.set_status(status)
             self.set_header("Content-Type", "application/json")
@@ -89,21 +96,15 @@ def make_server(paths, host: str = "127.0.0.1", port: int = 8050, poll: float = 
 
     class RunHandler(Base):
         def get(self, name):
-            row = registry.row(unquote(name))
-            if row is None:
-                raise web.HTTPError(404)
-            self.write_json(row.as_json())
+            self.write_json(self.served_row(name).as_json())
 
     class StopHandler(Base):
         def get(self, name):
-            if registry.row(unquote(name)) is None:
-                raise web.HTTPError(404)
+            self.served_row(name)
             raise web.HTTPError(405)
 
         def post(self, name):
-            row = registry.row(unquote(name))
-            if row is None:
-                raise web.HTTPError(404)
+            row = self.served_row(name)
             if row.status != "running":
                 self.write_json({"name": row.name, "stop": False, "reason": f"the run is {row.status}"}, 409)
                 return
