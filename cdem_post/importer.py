@@ -12,7 +12,6 @@ import os
 import sys
 from dataclasses import dataclass
 
-import numpy as np
 from tqdm import tqdm
 
 from cdem_post.errors import CdemInputError
@@ -21,7 +20,8 @@ from cdem_post.readers.base import FrameInfo, Reader, stat_frame
 from cdem_post.run import Run
 from cdem_post import store as _store
 
-#: flush to the store whenever this many bytes of new increments are waiting
+#: commit the store (index and superblock, flushed to disk) whenever this many bytes of new
+#: increments were written since the last commit; once more at the end of the import
 BATCH_BYTES = 256 << 20
 
 
@@ -140,43 +140,40 @@ def _import_locked(reader: Reader, spath: str, frames, complete_only: bool, prog
     reused = keep
     show = sys.stderr.isatty() if progress is None else progress
     pending = None
-    batch_arrays: list[np.ndarray] = []
-    batch_entries: list[dict] = []
-    batch_bytes = 0
     parsed = 0
-
-    def flush():
-        nonlocal st, keep, batch_arrays, batch_entries, batch_bytes
-        if st is None:
-            st = _store.create(spath, info, batch_arrays, batch_entries)
-        else:
-            st = _store.append(st, info, keep, batch_arrays, batch_entries)
-        keep = len(st.entries)
-        batch_arrays, batch_entries, batch_bytes = [], [], 0
-
-    with tqdm(total=len(todo), desc="import", unit="inc", disable=not show, leave=False) as bar:
-        for pos, frame in enumerate(todo):
-            try:
-                raw, frame = _read_stable(reader, frame)
-            except CdemInputError as exc:
-                last = pos == len(todo) - 1
-                if last and (complete_only or not reader.is_complete()):
-                    pending = f"{os.path.basename(frame.path)} not imported yet: {exc.reason}"
-                    break
-                if batch_entries:
-                    flush()  # keep what was finished
-                raise
-            batch_arrays.append(raw.values)
-            batch_entries.append({"number": frame.number, "file": os.path.basename(frame.path),
-                                  "part": frame.part, "size": frame.size, "mtime_ns": frame.mtime_ns,
-                                  "columns": list(raw.columns), "meta": raw.meta})
-            batch_bytes += raw.values.nbytes
-            parsed += 1
-            bar.update(1)
-            if batch_bytes >= BATCH_BYTES:
-                flush()
-    if batch_entries or st is None or st.info != info:
-        flush()
+    writer: _store.StoreWriter | None = None
+    written = 0  # bytes added since the last commit
+    try:
+        with tqdm(total=len(todo), desc="import", unit="inc", disable=not show, leave=False) as bar:
+            for pos, frame in enumerate(todo):
+                try:
+                    raw, frame = _read_stable(reader, frame)
+                except CdemInputError as exc:
+                    last = pos == len(todo) - 1
+                    if last and (complete_only or not reader.is_complete()):
+                        pending = f"{os.path.basename(frame.path)} not imported yet: {exc.reason}"
+                        break
+                    if writer is not None and writer.pending:
+                        st = writer.commit(info)  # keep what was finished
+                    raise
+                if writer is None:
+                    writer = _store.StoreWriter(spath, st, keep)
+                writer.add(raw.values, {"number": frame.number, "file": os.path.basename(frame.path),
+                                        "part": frame.part, "size": frame.size, "mtime_ns": frame.mtime_ns,
+                                        "columns": list(raw.columns), "meta": raw.meta})
+                written += raw.values.nbytes
+                parsed += 1
+                bar.update(1)
+                if written >= BATCH_BYTES:
+                    st = writer.commit(info)
+                    written = 0
+        if writer is None and (st is None or st.info != info):
+            writer = _store.StoreWriter(spath, st, keep)
+        if writer is not None and (writer.pending or st is None or st.info != info):
+            st = writer.commit(info)
+    finally:
+        if writer is not None:
+            writer.close()
     st.close()
     run = Run(reader, _store.Store.open(spath), identity=identity)
     return ImportResult(run=run, store_path=os.path.abspath(spath), parsed=parsed, reused=reused,

@@ -32,6 +32,7 @@ import tempfile
 import zlib
 
 import numpy as np
+from numba import njit
 
 from cdem_post.errors import CdemInputError
 
@@ -157,21 +158,81 @@ def _superblock(offset: int, index: bytes) -> bytes:
     return head + struct.pack("<I", zlib.crc32(head))
 
 
+@njit(cache=True)
+def _equal_words(a, b):
+    # stops at the first difference: a column that moved is told apart at its first element
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
 def _same(a: np.ndarray, b: np.ndarray | None) -> bool:
     """Bit-for-bit equal (NaNs and signed zeros included)."""
-    return b is not None and a.shape == b.shape and bool(np.array_equal(a.view(np.uint64), b.view(np.uint64)))
+    return b is not None and a.shape == b.shape and bool(_equal_words(a.view(np.uint64), b.view(np.uint64)))
 
 
-def _write_blocks(fh, start: int, arrays: list[np.ndarray], entries: list[dict],
-                  previous: tuple[dict, list[np.ndarray]] | None = None) -> int:
-    """Write the column blocks of ``arrays`` from ``start``; a column equal to the one of the same name
-    in the increment before (``previous``: its entry and columns, for the first array) is not written
-    again but points at that block. Fills each entry's ``shape`` and ``blocks``; returns the end."""
-    pos = start
-    prev_entry, prev_cols = previous if previous is not None else (None, [])
-    for arr, e in zip(arrays, entries):
-        arr = np.asarray(arr, dtype="<f8")  # parsed increments are column-major: columns copy-free
+class StoreWriter:
+    """Writes increments into a store as they are parsed.
+
+    Each increment's column blocks go to the file at once, so an import holds one parsed increment
+    in memory, not a batch; a column bit for bit equal to the previous increment's is not written
+    again but points at that block. :meth:`commit` makes everything added so far the store's content
+    (crash-safe as described in the module doc); :meth:`close` drops what was added since the last
+    commit.
+
+    Parameters
+    ----------
+    path : path-like
+        The store file.
+    store : Store or None
+        The store now at ``path`` (None: none yet, or not one to keep).
+    keep : int
+        How many of its first increments stay. When more than half of the file would be dead space,
+        they are copied into a new, compact file that replaces the old one at the first commit.
+    """
+
+    def __init__(self, path: str | os.PathLike, store: Store | None = None, keep: int = 0):
+        self.path = os.fspath(path)
+        self.entries: list[dict] = []
+        self.pending = 0  # increments added since the last commit
+        self._prev: tuple[dict, list[np.ndarray]] | None = None
+        self._temp: str | None = None
+        size = os.path.getsize(store.path) if store is not None else 0
+        if store is not None and size <= 2 * store.live_bytes(keep) + (64 << 10):
+            self.entries = [dict(e) for e in store.entries[:keep]]
+            if keep:
+                last = self.entries[-1]
+                self._prev = (last, [np.array(store.column(keep - 1, j)) for j in range(len(last["columns"]))])
+            start = _align(max(size, store._index_end))
+            store.close()
+            self._fh = open(self.path, "r+b")
+            self._committed_end = size
+        else:  # a new file, written under a temporary name until the first commit
+            folder = os.path.dirname(os.path.abspath(self.path))
+            os.makedirs(folder, exist_ok=True)
+            fd, self._temp = tempfile.mkstemp(prefix=".tmp-", suffix=".cdemstore", dir=folder)
+            self._fh = os.fdopen(fd, "w+b")
+            self._fh.write(MAGIC + b"\x00" * (_DATA_START - len(MAGIC)))
+            start = _DATA_START
+            self._committed_end = 0
+        self._pos = start
+        if self._temp is not None and store is not None:
+            try:
+                for i in range(keep):  # compaction: the kept increments, each unchanged column once
+                    self.add(store.array(i), store.entries[i])
+            except BaseException:
+                self.close()
+                raise
+            store.close()
+
+    def add(self, values: np.ndarray, entry: dict) -> None:
+        """Write one increment: its (rows, columns) float64 values and its index entry (``columns``
+        names its columns; ``shape`` and ``blocks`` are filled in here)."""
+        arr = np.asarray(values, dtype="<f8")  # parsed increments are column-major: columns copy-free
+        e = dict(entry)
         names = list(e["columns"])
+        prev_entry, prev_cols = self._prev if self._prev is not None else (None, [])
         prev_names = list(prev_entry["columns"]) if prev_entry is not None else []
         blocks, cols = [], []
         for j, name in enumerate(names):
@@ -180,72 +241,57 @@ def _write_blocks(fh, start: int, arrays: list[np.ndarray], entries: list[dict],
             if k >= 0 and _same(col, prev_cols[k]):
                 blocks.append(prev_entry["blocks"][k])
             else:
-                pos = _align(pos)
-                fh.seek(pos)
-                fh.write(memoryview(col).cast("B"))
-                blocks.append(pos)
-                pos += col.nbytes
+                self._pos = _align(self._pos)
+                self._fh.seek(self._pos)
+                self._fh.write(memoryview(col).cast("B"))
+                blocks.append(self._pos)
+                self._pos += col.nbytes
             cols.append(col)
         e["shape"] = list(arr.shape)
         e["blocks"] = blocks
-        prev_entry, prev_cols = e, cols
-    return pos
+        self.entries.append(e)
+        self._prev = (e, cols)
+        self.pending += 1
 
+    def commit(self, info: dict) -> Store:
+        """Make the increments added so far, and ``info``, the store's content; returns it opened.
 
-def create(path: str | os.PathLike, info: dict, arrays: list[np.ndarray], entries: list[dict]) -> Store:
-    """Write a new store atomically (temp file + rename); returns it opened."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    entries = [dict(e) for e in entries]
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".cdemstore", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(MAGIC + b"\x00" * (_DATA_START - len(MAGIC)))
-            end = _write_blocks(fh, _DATA_START, arrays, entries)
-            index = _index_bytes(info, entries)
-            off = _align(end)
-            fh.seek(off)
-            fh.write(index)
-            fh.seek(16)
-            fh.write(_superblock(off, index))
-            _fsync(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return Store.open(path)
+        Data and index are flushed to disk before the superblock points at the new index (one more
+        flush after it), so a crash at any moment leaves the previous store valid."""
+        index = _index_bytes(info, self.entries)
+        off = _align(self._pos)
+        self._fh.seek(off)
+        self._fh.write(index)
+        if self._temp is not None:  # nothing points at this file yet: one flush, then the rename
+            self._fh.seek(16)
+            self._fh.write(_superblock(off, index))
+            _fsync(self._fh)
+            os.replace(self._temp, self.path)
+            self._temp = None
+        else:
+            _fsync(self._fh)
+            self._fh.seek(16)
+            self._fh.write(_superblock(off, index))
+            _fsync(self._fh)
+        self._pos = self._committed_end = off + len(index)  # later data goes after this index
+        self.pending = 0
+        return Store.open(self.path)
 
+    def close(self) -> None:
+        """Close the file, dropping what was added since the last commit."""
+        if self._fh.closed:
+            return
+        try:
+            if self._temp is None and self.pending:
+                self._fh.truncate(self._committed_end)  # past the index the superblock points at
+        finally:
+            self._fh.close()
+            if self._temp is not None and os.path.exists(self._temp):
+                os.unlink(self._temp)
+            self._temp = None
 
-def append(store: Store, info: dict, keep: int, arrays: list[np.ndarray], entries: list[dict]) -> Store:
-    """Keep the first ``keep`` increments of ``store``, add new ones, update ``info``.
+    def __enter__(self) -> "StoreWriter":
+        return self
 
-    The old data and index are never overwritten: crash-safe as described in the module doc.
-    When more than half the file would be dead space, the store is rewritten compactly instead.
-    """
-    old = store.entries[:keep]
-    live = store.live_bytes(keep) + sum(a.nbytes for a in arrays)
-    size = os.path.getsize(store.path)
-    if size > 2 * live + (64 << 10):
-        old_arrays = [store.array(i) for i in range(keep)]
-        store.close()
-        return create(store.path, info, old_arrays + list(arrays), old + list(entries))
-    new_entries = [dict(e) for e in entries]
-    previous = None
-    if keep:
-        last = old[-1]
-        previous = (last, [np.array(store.column(keep - 1, j)) for j in range(len(last["columns"]))])
-    store.close()
-    with open(store.path, "r+b") as fh:
-        end = _write_blocks(fh, _align(max(size, store._index_end)), arrays, new_entries, previous)
-        all_entries = old + new_entries
-        index = _index_bytes(info, all_entries)
-        off = _align(end)
-        fh.seek(off)
-        fh.write(index)
-        _fsync(fh)
-        fh.seek(16)
-        fh.write(_superblock(off, index))
-        _fsync(fh)
-    return Store.open(store.path)
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import re
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,18 +32,23 @@ class TextTable:
     values : (nrows, ncols) float64
     header : list of str
         Header and comment lines found before the body (without comment markers).
-    body_lines : int64 array
-        1-based line number of each body row in the file (for error messages).
     path : str
+    first_line : int
+        1-based line number of the first body row in the file.
+    lines : int64 array or None
+        1-based line number of each body row, when blank or comment lines sit between rows;
+        None when the rows are consecutive lines from ``first_line``.
     """
 
     values: np.ndarray
     header: list[str]
-    body_lines: np.ndarray
     path: str
+    first_line: int
+    lines: np.ndarray | None = None
 
     def line_of_row(self, row: int) -> int:
-        return int(self.body_lines[row])
+        """1-based line number of body row ``row`` in the file (for error messages)."""
+        return int(self.lines[row]) if self.lines is not None else self.first_line + int(row)
 
 
 _COMMENT_MARK = re.compile(r"^\s*(#|%|!|//)\s?")
@@ -52,17 +58,40 @@ def _decode(raw: bytes) -> str:
     return raw.decode("utf-8", "replace").rstrip("\r")
 
 
-def read_bytes(path: str | os.PathLike) -> np.ndarray:
+_scratch = threading.local()
+
+
+def _scratch_buffer(size: int) -> np.ndarray:
+    """This thread's reusable read buffer, at least ``size`` bytes (reading every file into fresh
+    memory would fault in each page anew)."""
+    buf = getattr(_scratch, "buf", None)
+    if buf is None or buf.size < size:
+        buf = _scratch.buf = np.empty(max(size, 2 * (0 if buf is None else buf.size)), np.uint8)
+    return buf
+
+
+def read_bytes(path: str | os.PathLike, scratch: bool = False) -> np.ndarray:
+    """The bytes of a file as a uint8 array.
+
+    With ``scratch`` the array is a view of this thread's reusable buffer: valid only until the
+    thread reads the next file this way."""
     try:
         with open(path, "rb") as fh:
-            data = fh.read()
+            if not scratch:
+                return np.frombuffer(fh.read(), np.uint8)
+            room = os.fstat(fh.fileno()).st_size + 4096
+            buf = _scratch_buffer(room)
+            n = fh.readinto(memoryview(buf)[:room])
+            if n < room:
+                return buf[:n]
+            rest = fh.read()  # it grew while we read it
+            return np.concatenate([buf[:n], np.frombuffer(rest, np.uint8)])
     except FileNotFoundError:
         raise CdemInputError("no such file", path) from None
     except IsADirectoryError:
         raise CdemInputError("is a folder, expected a text file", path) from None
     except PermissionError:
         raise CdemInputError("permission denied", path) from None
-    return np.frombuffer(data, np.uint8)
 
 
 def parse_table(path: str | os.PathLike, buf: np.ndarray | None = None,
@@ -81,7 +110,7 @@ def parse_table(path: str | os.PathLike, buf: np.ndarray | None = None,
     """
     path = str(path)
     if buf is None:
-        buf = read_bytes(path)
+        buf = read_bytes(path, scratch=True)  # nothing parsed below keeps a view of it
     if buf.size and (buf[:1024] == 0).any():
         raise CdemInputError("looks like a binary file, expected a text table", path)
     lead = max_header_lines + 10
@@ -123,32 +152,35 @@ def parse_table(path: str | os.PathLike, buf: np.ndarray | None = None,
                                  f"{ncols} numbers; is this a numeric table?", path)
         raise CdemInputError(f"no row with {ncols} numeric fields found", path)
     values, kinds, nfound, bad = _text.parse_body(buf, head_offsets[body_line], ncols)
-    is_data = kinds == _text.DATA
-    body_lines = np.flatnonzero(is_data) + body_line + 1
-    wrong = np.flatnonzero(is_data & (nfound != ncols))
-    if wrong.size:
-        r = int(wrong[0])
-        found = int(nfound[r])
-        last = r == int(np.flatnonzero(is_data)[-1])
-        hint = " (the file ends in a partial row: is it still being written?)" if last and found < ncols else ""
-        raise CdemInputError(f"expected {ncols} fields like the rows above, found {found}{hint}",
-                             path, body_line + r + 1)
-    if not is_data.all():
-        values, bad = values[is_data], bad[is_data]
-    bad_rows = np.flatnonzero(bad >= 0)
-    if bad_rows.size:
-        r = int(bad_rows[0])
-        line = int(body_lines[r])
-        col = int(bad[r])
-        start = _line_offset(buf, head_offsets[body_line], line - body_line - 1)
-        end = buf.size if (nl := np.flatnonzero(buf[start:] == 10)).size == 0 else start + int(nl[0])
-        token = _tokens(_decode(bytes(buf[start:end])))[col]
-        raise CdemInputError(f"field {col + 1} is {token!r}, expected a number "
-                             "(digits with optional sign, decimal point and E/e/D exponent, or nan/inf)",
-                             path, line)
+    lines = None
+    if kinds is not None:  # not every line is a clean row: find the one to name, or the rows to keep
+        is_data = kinds == _text.DATA
+        body_lines = np.flatnonzero(is_data) + body_line + 1
+        wrong = np.flatnonzero(is_data & (nfound != ncols))
+        if wrong.size:
+            r = int(wrong[0])
+            found = int(nfound[r])
+            last = r == int(np.flatnonzero(is_data)[-1])
+            hint = " (the file ends in a partial row: is it still being written?)" if last and found < ncols else ""
+            raise CdemInputError(f"expected {ncols} fields like the rows above, found {found}{hint}",
+                                 path, body_line + r + 1)
+        if not is_data.all():
+            values, bad = values[is_data], bad[is_data]
+            lines = body_lines.astype(np.int64)
+        bad_rows = np.flatnonzero(bad >= 0)
+        if bad_rows.size:
+            r = int(bad_rows[0])
+            line = int(body_lines[r])
+            col = int(bad[r])
+            start = _line_offset(buf, head_offsets[body_line], line - body_line - 1)
+            end = buf.size if (nl := np.flatnonzero(buf[start:] == 10)).size == 0 else start + int(nl[0])
+            token = _tokens(_decode(bytes(buf[start:end])))[col]
+            raise CdemInputError(f"field {col + 1} is {token!r}, expected a number "
+                                 "(digits with optional sign, decimal point and E/e/D exponent, or nan/inf)",
+                                 path, line)
     header_lines = [_COMMENT_MARK.sub("", _decode(t)).strip() for t, (kind, _, _) in
                     zip(head_lines[:body_line], infos[:body_line]) if kind != _text.BLANK]
-    return TextTable(values=values, header=header_lines, body_lines=body_lines.astype(np.int64), path=path)
+    return TextTable(values=values, header=header_lines, path=path, first_line=body_line + 1, lines=lines)
 
 
 #: the spellings of a number that the kernels accept (kept in step with _text._parse_token)

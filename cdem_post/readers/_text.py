@@ -19,12 +19,34 @@ Comment lines start (after optional blanks) with ``#``, ``%``, ``!`` or ``//``.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir
+from numba import njit, prange, types
+from numba.core.extending import intrinsic
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 #: a token converted outside numba is copied into a slot of this many bytes
 SLOW_TOKEN_BYTES = 48
 
 _POW10 = np.array([10.0**k for k in range(23)])
+_POW10_INT = np.array([10**k for k in range(9)], np.int64)
+
+# SWAR constants: eight ASCII bytes are read as one little-endian uint64 (first byte lowest)
+_ZEROS8 = np.uint64(0x3030303030303030)
+_LOW7 = np.uint64(0x7F7F7F7F7F7F7F7F)
+_ADD_TEN = np.uint64(0x7676767676767676)
+_HIGH = np.uint64(0x8080808080808080)
+_BYTE_PAIRS = np.uint64(0x000000FF000000FF)
+_MUL_HI = np.uint64(100 + (1000000 << 32))
+_MUL_LO = np.uint64(1 + (10000 << 32))
+_TEN = np.uint64(10)
+_U8 = np.uint64(8)
+_U16 = np.uint64(16)
+_U32 = np.uint64(32)
+_U64 = np.uint64(64)
+_NEWLINES8 = np.uint64(0x0A0A0A0A0A0A0A0A)
+_ONES8 = np.uint64(0x0101010101010101)
+_U7 = np.uint64(7)
+_U56 = np.uint64(56)
 
 # line kinds
 BLANK = 0
@@ -86,6 +108,74 @@ def _special(buf, a, b, sign):
     return _BAD, 0.0
 
 
+@intrinsic
+def _load_u64(typingctx, arr, index):
+    """The eight bytes ``arr[index:index + 8]`` as one little-endian uint64 (an unaligned load;
+    the caller guarantees they are inside the array)."""
+    sig = types.uint64(arr, index)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        idx = context.cast(builder, args[1], signature.args[1], types.intp)
+        ptr = builder.bitcast(builder.gep(ary.data, [idx]), ir.IntType(64).as_pointer())
+        return builder.load(ptr, align=1)
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _eight_digits(x):
+    """The value of eight decimal digits held one per byte of ``x`` (0-9, first digit in the
+    lowest byte): two multiply-and-shift rounds instead of eight dependent multiply-adds."""
+    x = x * _TEN + (x >> _U8)
+    return (((x & _BYTE_PAIRS) * _MUL_HI) + (((x >> _U16) & _BYTE_PAIRS) * _MUL_LO)) >> _U32
+
+
+@njit(cache=True, inline="always")
+def _digits(buf, i, n, mant):
+    """Append the run of decimal digits at ``buf[i:]`` to ``mant``; returns (mant, end).
+
+    Eight bytes at a time where eight remain: the bytes that are digits are found with
+    carry-free byte arithmetic, and up to eight of them are converted at once.
+    """
+    while i + 8 <= n:
+        x = _load_u64(buf, i) ^ _ZEROS8  # digit bytes become 0-9
+        stops = (((x & _LOW7) + _ADD_TEN) | x) & _HIGH  # high bit of each byte that is not a digit
+        if stops == 0:
+            mant = mant * 100000000 + np.int64(_eight_digits(x))
+            i += 8
+            continue
+        k = np.int64(trailing_zeros(stops)) >> 3  # digits before the first non-digit
+        if k > 0:
+            # move the k digits to the top: the bytes shifted in are zeros, i.e. leading zero digits
+            mant = mant * _POW10_INT[k] + np.int64(_eight_digits(x << (_U64 - _U8 * np.uint64(k))))
+        return mant, i + k
+    while i < n:
+        d = np.int64(buf[i]) - 48
+        if d < 0 or d > 9:
+            break
+        mant = mant * 10 + d
+        i += 1
+    return mant, i
+
+
+@njit(cache=True)
+def _count_newlines(buf, a, b):
+    """The number of ``\\n`` bytes in ``buf[a:b]``, eight bytes at a time."""
+    k = 0
+    i = a
+    while i + 8 <= b:
+        y = _load_u64(buf, i) ^ _NEWLINES8  # newline bytes become 0
+        zero = ~(((y & _LOW7) + _LOW7) | y | _LOW7)  # high bit of each zero byte, exactly
+        k += np.int64(((zero >> _U7) * _ONES8) >> _U56)
+        i += 8
+    while i < b:
+        if buf[i] == 10:
+            k += 1
+        i += 1
+    return k
+
+
 @njit(cache=True, inline="always")
 def _field_end(buf, i, n, cls):
     while i < n and cls[buf[i]] == 0:
@@ -109,25 +199,14 @@ def _scan_number(buf, a, n, cls):
     elif c == 43:  # '+'
         i += 1
     # all digits go into one int64; more than 18 could overflow and go to the slow path
-    mant = 0
     d0 = i
-    while i < n:
-        d = np.int64(buf[i]) - 48
-        if d < 0 or d > 9:
-            break
-        mant = mant * 10 + d
-        i += 1
+    mant, i = _digits(buf, i, n, np.int64(0))
     ndig = i - d0
     exp10 = 0
     if i < n and buf[i] == 46:  # '.'
         i += 1
         f0 = i
-        while i < n:
-            d = np.int64(buf[i]) - 48
-            if d < 0 or d > 9:
-                break
-            mant = mant * 10 + d
-            i += 1
+        mant, i = _digits(buf, i, n, mant)
         ndig += i - f0
         exp10 = f0 - i
     if ndig == 0:
@@ -182,16 +261,24 @@ def _parse_token(buf, a, b, cls):
 
 
 @njit(cache=True, parallel=True)
-def parse_lines(buf, body_start, ncols, cls):
+def parse_lines(buf, body_start, ncols, cls, detail):
     """Parse every line of ``buf[body_start:]`` into an (nlines, ncols) float64 array.
 
     One pass, in parallel over 64 chunks of the buffer: a chunk first counts the lines that
     start in it (so each knows its first row), then parses them. ``cls`` maps a byte to 0
     (part of a field), 1 (separator) or 2 (line end).
 
+    With ``detail`` False only the values and the number of lines that are not a clean row are
+    kept (a clean row: data, ``ncols`` fields, every one converted here): the common case
+    allocates and writes nothing per line but the values. With ``detail`` True the per-line
+    arrays below say what each line holds (they have length 0 otherwise).
+
     Returns
     -------
     out : (nlines, ncols) float64, column-major (Fortran order)
+    trouble : int
+        Lines that are blank, comments, of another field count, or hold a field that is not a
+        number or was left for :func:`collect_slow`.
     kinds : (nlines,) int8
         BLANK, COMMENT or DATA; only DATA rows of ``out`` are meaningful.
     nfound : (nlines,) int32
@@ -213,34 +300,36 @@ def parse_lines(buf, body_start, ncols, cls):
         b = min(a + size, n)
         # lines starting in [a, b): the first line, and one after each newline in [a-1, b-1)
         k = 1 if (c == 0 and a < n) else 0
-        for i in range(max(a - 1, body_start), b - 1):
-            if buf[i] == 10:
-                k += 1
-        counts[c + 1] = k
+        counts[c + 1] = k + _count_newlines(buf, max(a - 1, body_start), b - 1)
     first = np.cumsum(counts)
     nlines = first[nchunks]
     # column-major: each column is contiguous, so the store and the Increment take it without a copy
     out_t = np.empty((ncols, nlines), np.float64)
-    kinds = np.zeros(nlines, np.int8)
-    nfound = np.zeros(nlines, np.int32)
-    bad = np.full(nlines, -1, np.int32)
-    slow = np.zeros(nlines, np.int32)
-    starts = np.empty(nlines, np.int64)
-    ends = np.empty(nlines, np.int64)
+    m = nlines if detail else 0
+    kinds = np.zeros(m, np.int8)
+    nfound = np.zeros(m, np.int32)
+    bad = np.full(m, -1, np.int32)
+    slow = np.zeros(m, np.int32)
+    starts = np.empty(m, np.int64)
+    ends = np.empty(m, np.int64)
+    troubles = np.zeros(nchunks, np.int64)
     for c in prange(nchunks):
         a = min(body_start + c * size, n)
         b = min(a + size, n)
         row = first[c]
+        trouble = 0
         p = a
         while p < b:
             if not (p == body_start or buf[p - 1] == 10):
                 p += 1
                 continue
             # a line starts at p
-            starts[row] = p
+            if detail:
+                starts[row] = p
             pos = p
             col = 0
             kind = BLANK
+            clean = True
             while pos < n:
                 ch = cls[buf[pos]]
                 if ch == 2:
@@ -265,19 +354,25 @@ def parse_lines(buf, body_start, ncols, cls):
                         out_t[col, row] = value
                     else:
                         out_t[col, row] = np.nan
-                        if status == _SLOW:
-                            slow[row] += 1
-                        elif bad[row] < 0:
-                            bad[row] = col
+                        clean = False
+                        if detail:
+                            if status == _SLOW:
+                                slow[row] += 1
+                            elif bad[row] < 0:
+                                bad[row] = col
                 col += 1
-            ends[row] = pos
-            kinds[row] = kind
-            nfound[row] = col
+            if detail:
+                ends[row] = pos
+                kinds[row] = kind
+                nfound[row] = col
+            if not clean or kind != DATA or col != ncols:
+                trouble += 1
             for j in range(col, ncols):
                 out_t[j, row] = np.nan
             row += 1
             p = pos + 1
-    return out_t.T, kinds, nfound, bad, slow, starts, ends
+        troubles[c] = trouble
+    return out_t.T, troubles.sum(), kinds, nfound, bad, slow, starts, ends
 
 
 @njit(cache=True)
@@ -327,12 +422,19 @@ def _class_table() -> np.ndarray:
 BYTE_CLASSES = _class_table()
 
 
-def parse_body(buf: np.ndarray, body_start: int, ncols: int):
+def parse_body(buf: np.ndarray, body_start: int, ncols: int, detail: bool = False):
     """Parse the lines from ``body_start`` on, slow tokens included.
 
-    Returns (values, kinds, nfound, bad) as :func:`parse_lines` does.
+    Returns (values, kinds, nfound, bad) as :func:`parse_lines` does; when every line is a clean
+    row of ``ncols`` numbers and ``detail`` is False, kinds, nfound and bad are None (the lines
+    are then the rows, one for one).
     """
-    out, kinds, nfound, bad, slow, starts, ends = parse_lines(buf, body_start, ncols, BYTE_CLASSES)
+    if not detail:
+        out, trouble, *_ = parse_lines(buf, body_start, ncols, BYTE_CLASSES, False)
+        if trouble == 0:
+            return out, None, None, None
+    # something to look at line by line: parse (again), keeping what each line holds
+    out, _, kinds, nfound, bad, slow, starts, ends = parse_lines(buf, body_start, ncols, BYTE_CLASSES, True)
     nslow = int(slow.sum())
     if nslow:
         rows = np.flatnonzero(slow).astype(np.int64)

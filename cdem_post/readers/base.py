@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
@@ -120,7 +121,7 @@ def layout_for(ncols: int, columns: tuple[str, ...] | None, path: str) -> tuple[
 
 
 def select_columns(values: np.ndarray, names: tuple[str, ...], path: str,
-                   body_lines: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
+                   line_of_row: Callable[[int], int] | None) -> tuple[np.ndarray, tuple[str, ...]]:
     """Reorder parsed columns to the standard order and check what they hold."""
     keep = [i for i, n in enumerate(names) if n not in SKIP_NAMES]
     kept = [names[i] for i in keep]
@@ -133,28 +134,38 @@ def select_columns(values: np.ndarray, names: tuple[str, ...], path: str,
     else:
         out = np.ascontiguousarray(values[:, cols])
     out_names = tuple(kept[i] for i in order)
-    check_core(out, path, body_lines)
+    check_core(out, path, line_of_row)
     return out, out_names
 
 
 @njit(cache=True)
 def _first_bad_core(values):
     """(row, 0) for the first non-integral layer, (row, 1) for the first negative radius, else (-1, -1)."""
-    for r in range(values.shape[0]):
-        layer = values[r, 3]
-        if not np.isfinite(layer) or layer != np.floor(layer):
+    n = values.shape[0]
+    radius = values[:, 2]
+    layer = values[:, 3]
+    # a branch-free pass over each column first (it vectorises); the row is looked for only on failure
+    wrong = False
+    for r in range(n):
+        wrong |= (not np.isfinite(layer[r])) | (layer[r] != np.floor(layer[r])) | (radius[r] < 0)
+    if not wrong:
+        return -1, -1
+    for r in range(n):
+        if not np.isfinite(layer[r]) or layer[r] != np.floor(layer[r]):
             return r, 0
-        if values[r, 2] < 0:
+        if radius[r] < 0:
             return r, 1
     return -1, -1
 
 
-def check_core(values: np.ndarray, path: str, body_lines: np.ndarray | None) -> None:
-    """Layers must be whole numbers and radii non-negative (or NaN when unknown)."""
+def check_core(values: np.ndarray, path: str, line_of_row: Callable[[int], int] | None) -> None:
+    """Layers must be whole numbers and radii non-negative (or NaN when unknown).
+
+    ``line_of_row`` gives the file line of a row for the message (None: no line to name)."""
     r, what = _first_bad_core(values)
     if r < 0:
         return
-    line = None if body_lines is None else int(body_lines[r])
+    line = None if line_of_row is None else line_of_row(r)
     if what == 0:
         raise CdemInputError(f"layer is {values[r, 3]!r}, expected a whole number (layer <= 0 marks wall "
                              "elements); if the columns are in another order, give --columns", path, line)

@@ -96,7 +96,7 @@ class Cdem2DFolderReader(Reader):
     def read(self, frame: FrameInfo) -> RawIncrement:
         table = _table.parse_table(frame.path)
         names = layout_for(table.values.shape[1], self.columns, frame.path)
-        values, out_names = select_columns(table.values, names, frame.path, table.body_lines)
+        values, out_names = select_columns(table.values, names, frame.path, table.line_of_row)
         meta = _table.header_metadata(table.header)
         declared = meta.get("elements")
         if declared is not None and int(declared) != values.shape[0]:

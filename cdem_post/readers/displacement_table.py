@@ -86,7 +86,7 @@ class DisplacementTableReader(Reader):
         cur = np.column_stack([x0 + ux, y0 + uy, radius, layer])
         if layout == "points" and self.frame == "eulerian":
             cur[:, 0], cur[:, 1] = v[:, 0], v[:, 1]  # keep the file's values exactly
-        check_core(ref, self.path, table.body_lines)
+        check_core(ref, self.path, table.line_of_row)
         result = (ref, cur)
         self._cache = (key, result)
         return result

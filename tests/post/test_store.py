@@ -84,10 +84,12 @@ def test_interrupted_append_leaves_previous_store_valid(tmp_path, monkeypatch):
     def killed(*a, **k):
         raise KeyboardInterrupt  # dies after data + index are written, before the superblock
 
+    size = os.path.getsize(res.store_path)
     monkeypatch.setattr(store_mod, "_superblock", killed)
     with pytest.raises(KeyboardInterrupt):
         cdem_post.import_run(folder, progress=False)
     monkeypatch.undo()
+    assert os.path.getsize(res.store_path) == size  # what was written after the last commit is dropped
     st = store_mod.Store.open(res.store_path)
     assert len(st.entries) == 2
     for i, v in enumerate(before):

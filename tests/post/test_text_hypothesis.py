@@ -35,7 +35,7 @@ def test_round_trip_equals_python_float(tmp_path_factory, values, fmt, sep, crlf
 @given(st.floats(allow_nan=False, allow_infinity=False))
 def test_any_double_repr_parses_exactly(v):
     b = np.frombuffer(repr(v).encode(), np.uint8)
-    out, kinds, nfound, bad = _text.parse_body(b, 0, 1)
+    out, kinds, nfound, bad = _text.parse_body(b, 0, 1, detail=True)
     assert bad[0] == -1 and nfound[0] == 1 and kinds[0] == _text.DATA and out[0, 0] == v
 
 
@@ -69,3 +69,36 @@ def test_fuzzed_files_give_input_errors_only(tmp_path, data):
         assert exc.path is not None and str(exc)
     else:
         assert raw.values.shape[1] in (4, 7)
+
+
+def test_digit_runs_of_every_length_at_every_distance_from_the_end():
+    # the scanner takes digits eight bytes at a time where eight remain and one by one near the end
+    rng = np.random.default_rng(5)
+    for int_digits in range(0, 21):
+        for frac_digits in range(0, 21):
+            if int_digits + frac_digits == 0:
+                continue
+            digits = "".join(rng.choice(list("0123456789"), int_digits + frac_digits))
+            tok = ("-" if rng.random() < 0.5 else "") + digits[:int_digits] + ("." + digits[int_digits:] if frac_digits else "")
+            for pad in range(0, 10):  # bytes after the number: none up to more than eight
+                b = np.frombuffer((tok + " " * pad).encode(), np.uint8)
+                out, kinds, nfound, bad = _text.parse_body(b, 0, 1, detail=True)
+                assert bad[0] == -1 and out[0, 0] == float(tok), (tok, pad)
+
+
+@settings(max_examples=100, deadline=None)
+@given(lines=st.lists(st.sampled_from(["1 2", "3.5 -4", "", "# c", "7 8 9", "x 1"]), min_size=1, max_size=400))
+def test_line_counts_and_kinds_over_chunk_boundaries(lines):
+    # 64 chunks split the text anywhere: every line must be found once, with its kind and fields
+    text = "\n".join(lines) + "\n"
+    b = np.frombuffer(text.encode(), np.uint8)
+    out, kinds, nfound, bad = _text.parse_body(b, 0, 2, detail=True)
+    assert kinds.size == len(lines)
+    for k, line in enumerate(lines):
+        want = _text.BLANK if not line else _text.COMMENT if line.startswith("#") else _text.DATA
+        assert kinds[k] == want and (want != _text.DATA or nfound[k] == len(line.split()))
+    clean = all(line and not line.startswith("#") and len(line.split()) == 2 and "x" not in line for line in lines)
+    fast = _text.parse_body(b, 0, 2)
+    assert (fast[1] is None) == clean  # the fast path is taken exactly when every line is a clean row
+    if clean:
+        np.testing.assert_array_equal(fast[0], out)
