@@ -36,12 +36,18 @@ from cdem_post.store import MAGIC, Store
 IDENTITY_MODES = ("strict", "match")
 
 
+@njit(cache=True, inline="always")
+def is_present(x, y, radius):
+    """An element exists at an increment: a finite position and a radius that is not 0."""
+    return np.isfinite(x) and np.isfinite(y) and radius != 0.0
+
+
 @njit(cache=True)
 def _present(x, y, radius):
-    """Finite position and a radius that is not 0, in one pass."""
+    """:func:`is_present` of every element, in one pass."""
     out = np.empty(x.shape[0], np.bool_)
     for i in range(x.shape[0]):
-        out[i] = np.isfinite(x[i]) and np.isfinite(y[i]) and radius[i] != 0.0
+        out[i] = is_present(x[i], y[i], radius[i])
     return out
 
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from numba import njit
+from numba import njit, prange
 
 from cdem_post.errors import CdemInputError
-from cdem_post.run import Increment, Run
+from cdem_post.run import Increment, Run, is_present
 
 REFERENCE_KINDS = ("total", "incremental")
 DEFAULT_LAG = 5
@@ -92,42 +92,53 @@ def resolve_reference(run: Run, current: int, reference="total", lag: int = DEFA
     return resolve_index(run, reference, what="reference")
 
 
-def paired_positions(run: Run, current: int, reference: int):
-    """Current and reference increments with the reference's positions on the current rows.
+def paired_displacements(run: Run, current: int, reference: int, include_walls: bool = True):
+    """Current and reference increments with the reference's positions and the displacements on the
+    current rows, in one parallel pass.
 
-    Returns (cur, ref, x0, y0, valid): ``x0, y0`` are NaN for rows beyond the reference's row
-    count or absent at either increment; ``valid`` marks rows present in both.
+    Returns (cur, ref, x0, y0, ux, uy, valid, use): ``x0, y0`` (m) are NaN for rows beyond the
+    reference's row count or absent at either increment, and so are ``ux, uy`` (m); ``valid`` marks
+    rows present in both; ``use`` those of them that are not walls (layer <= 0) unless
+    ``include_walls``.
     """
     run.check_pair(reference, current)
     cur, ref = run[current], run[reference]
-    x0, y0, valid = _paired(len(cur), ref.x, ref.y, ref.present, cur.present)
-    return cur, ref, x0, y0, valid
+    n = len(cur)
+    x0, y0, ux, uy = (np.empty(n) for _ in range(4))  # numpy's large allocations get huge pages
+    valid = np.empty(n, np.bool_)
+    use = np.empty(n, np.bool_)
+    _paired(cur.x, cur.y, cur.radius, cur.arrays[3], ref.x, ref.y, ref.radius, include_walls,
+            x0, y0, ux, uy, valid, use)
+    return cur, ref, x0, y0, ux, uy, valid, use
 
 
-@njit(cache=True)
-def _paired(n, rx, ry, ref_present, cur_present):
-    """(x0, y0, valid) of :func:`paired_positions` in one pass."""
-    x0 = np.empty(n)
-    y0 = np.empty(n)
-    valid = np.zeros(n, np.bool_)
+@njit(cache=True, parallel=True)
+def _paired(cx, cy, cr, clayer, rx, ry, rr, include_walls, x0, y0, ux, uy, valid, use):
+    """The outputs of :func:`paired_displacements`, written in place."""
+    n = cx.shape[0]
     m = min(rx.shape[0], n)
-    for i in range(n):
-        if i < m and ref_present[i] and cur_present[i]:
-            valid[i] = True
+    for i in prange(n):
+        ok = i < m and is_present(cx[i], cy[i], cr[i]) and is_present(rx[i], ry[i], rr[i])
+        valid[i] = ok
+        use[i] = ok and (include_walls or clayer[i] > 0.0)
+        if ok:
             x0[i] = rx[i]
             y0[i] = ry[i]
+            ux[i] = cx[i] - rx[i]
+            uy[i] = cy[i] - ry[i]
         else:
             x0[i] = np.nan
             y0[i] = np.nan
-    return x0, y0, valid
+            ux[i] = np.nan
+            uy[i] = np.nan
 
 
 def displacement_arrays(run: Run, current, reference="total", lag: int = DEFAULT_LAG):
     """(cur, ref, ux, uy, valid) with ux, uy in metres (NaN where not valid)."""
     i = resolve_index(run, current)
     k = resolve_reference(run, i, reference, lag)
-    cur, ref, x0, y0, valid = paired_positions(run, i, k)
-    return cur, ref, cur.x - x0, cur.y - y0, valid
+    cur, ref, _, _, ux, uy, valid, _ = paired_displacements(run, i, k)
+    return cur, ref, ux, uy, valid
 
 
 def element_columns(inc: Increment) -> dict:

@@ -39,11 +39,13 @@ result does not depend on the thread count.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pandas as pd
 from numba import njit, prange
 
-from cdem_post.analysis.displacement import (element_columns, paired_positions, resolve_index,
+from cdem_post.analysis.displacement import (element_columns, paired_displacements, resolve_index,
                                              resolve_reference)
 from cdem_post.shared.cells import cell_list, masked_bounds
 from cdem_post.errors import CdemInputError
@@ -63,6 +65,8 @@ QUANTITIES = ("dudx", "dudy", "dvdx", "dvdy", "exx", "exy", "eyy", "e1", "e2", "
               "s2_angle_deg", "dilatation", "gamma_max", "gamma_max_inplane", "rotation_deg", "jacobian",
               "neighbours", "condition_number")
 _NQ = len(QUANTITIES)
+#: candidates a cell's 3 x 3 block may hold to be copied into the kernel's local buffer
+_BLOCK = 128
 
 
 @njit(cache=True, inline="always")
@@ -121,24 +125,59 @@ def _finite_strain(a, b, c, d, eulerian, out, i):
     out[17, i] = f11 * f22 - f12 * f21
 
 
-@njit(cache=True, parallel=True, fastmath=_FAST)
-def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count, eulerian, out, sorted_):
-    """Fit every element of the cell list and derive its strain into ``out`` (len(QUANTITIES), n).
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _range_sums(ax, ay, au, av, lo, hi, xi, yi, ui, vi, r2, acc):
+    """Add the candidates ``lo:hi`` of arrays ``ax, ay, au, av`` strictly within ``sqrt(r2)`` of
+    (xi, yi) to the fit's sums ``acc`` (count, then moments of dx, dy, du, dv relative to element i).
 
-    Elements are visited cell by cell (in parallel over cells) with cell-sorted copies of the
-    arrays (``sorted_``, (4, len(order)) scratch), so neighbours are read from contiguous memory.
+    Branch-free: a candidate outside the cutoff adds zeros (weight 0), so the loop vectorises
+    instead of mispredicting the distance test on every other candidate."""
+    s, mx, my, mxx, mxy, myy, mu, mv, mux, muy, mvx, mvy = acc
+    for kk in range(lo, hi):
+        dx = ax[kk] - xi
+        dy = ay[kk] - yi
+        w = 1.0 if dx * dx + dy * dy < r2 else 0.0
+        wx = w * dx
+        wy = w * dy
+        du = w * (au[kk] - ui)
+        dv = w * (av[kk] - vi)
+        s += w
+        mx += wx
+        my += wy
+        mxx += wx * dx
+        mxy += wx * dy
+        myy += wy * dy
+        mu += du
+        mv += dv
+        mux += du * dx
+        muy += du * dy
+        mvx += dv * dx
+        mvy += dv * dy
+    return s, mx, my, mxx, mxy, myy, mu, mv, mux, muy, mvx, mvy
+
+
+@njit(cache=True, parallel=True, fastmath=_FAST)
+def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count, eulerian, out, count, sorted_):
+    """Fit every element of the cell list and derive its strain into ``out`` (rows: QUANTITIES
+    without ``neighbours``, whose counts go to ``count``, int32).
+
+    Elements are visited cell by cell (in parallel over rows of cells) with cell-sorted copies of
+    the arrays (``sorted_``, (4, len(order)) scratch); the candidates of a cell's 3 x 3 block are
+    gathered once into a small buffer that its elements scan without a branch (a crowded block of
+    more than ``_BLOCK`` is scanned in place).
     Sums are taken relative to the element itself so that large coordinates and uniform
     translations cost no precision. Each element writes only its own output column; every entry
-    of ``out`` is written exactly once. (The caller allocates both arrays with numpy, whose large
-    allocations ask the kernel for huge pages: half the page-fault time of allocating them here.)
+    of ``out`` is written exactly once. (The caller allocates the arrays with numpy, whose large
+    allocations ask the kernel for huge pages: half the page-fault time of allocating them here;
+    the scratch is reused from call to call.)
     """
     n = px.shape[0]
     m = order.shape[0]
     for i in prange(n):
         if not use[i]:
-            for q in range(20):
+            for q in range(19):
                 out[q, i] = np.nan
-            out[18, i] = 0.0
+            count[i] = 0
     sx = sorted_[0]
     sy = sorted_[1]
     su = sorted_[2]
@@ -150,82 +189,78 @@ def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count,
         su[k] = ux[j]
         sv[k] = uy[j]
     r2 = cutoff * cutoff
-    for cell in prange(nx * ny):
-        cx = cell % nx
-        cy = cell // nx
-        for k in range(start[cell], start[cell + 1]):
-            xi = sx[k]
-            yi = sy[k]
-            ui = su[k]
-            vi = sv[k]
-            s = 0.0
-            mx = 0.0
-            my = 0.0
-            mxx = 0.0
-            mxy = 0.0
-            myy = 0.0
-            mu = 0.0
-            mv = 0.0
-            mux = 0.0
-            muy = 0.0
-            mvx = 0.0
-            mvy = 0.0
+    for cy in prange(ny):
+        # the candidates of a cell (its 3 x 3 block) are copied once into a small contiguous buffer
+        # shared by the cell's elements; the loop over it has no branch and vectorises
+        lx = np.empty(_BLOCK)
+        ly = np.empty(_BLOCK)
+        lu = np.empty(_BLOCK)
+        lv = np.empty(_BLOCK)
+        for cx in range(nx):
+            cell = cy * nx + cx
+            if start[cell] == start[cell + 1]:
+                continue
             gx0 = max(cx - 1, 0)
             gx1 = min(cx + 1, nx - 1)
+            m = 0
             for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                # cells gx0..gx1 of a row are consecutive in the cell order: one contiguous range
-                for kk in range(start[gy * nx + gx0], start[gy * nx + gx1 + 1]):
-                    dx = sx[kk] - xi
-                    dy = sy[kk] - yi
-                    if dx * dx + dy * dy < r2:
-                        du = su[kk] - ui
-                        dv = sv[kk] - vi
-                        s += 1.0
-                        mx += dx
-                        my += dy
-                        mxx += dx * dx
-                        mxy += dx * dy
-                        myy += dy * dy
-                        mu += du
-                        mv += dv
-                        mux += du * dx
-                        muy += du * dy
-                        mvx += dv * dx
-                        mvy += dv * dy
-            i = order[k]
-            out[18, i] = s
-            if s < min_count:
-                for q in range(18):
-                    out[q, i] = np.nan
-                out[19, i] = np.nan
-                continue
-            mx /= s
-            my /= s
-            mu /= s
-            mv /= s
-            cxx = mxx / s - mx * mx
-            cxy = mxy / s - mx * my
-            cyy = myy / s - my * my
-            half_tr = 0.5 * (cxx + cyy)
-            rad = np.sqrt(0.25 * (cxx - cyy) ** 2 + cxy * cxy)
-            lmax = half_tr + rad
-            lmin = half_tr - rad
-            if lmin <= lmax / 1e12 or lmax <= 0.0:
-                for q in range(18):
-                    out[q, i] = np.nan
-                out[19, i] = np.inf
-                continue
-            out[19, i] = lmax / lmin
-            det = cxx * cyy - cxy * cxy
-            ixx = cyy / det
-            ixy = -cxy / det
-            iyy = cxx / det
-            cux = mux / s - mu * mx
-            cuy = muy / s - mu * my
-            cvx = mvx / s - mv * mx
-            cvy = mvy / s - mv * my
-            _finite_strain(cux * ixx + cuy * ixy, cux * ixy + cuy * iyy, cvx * ixx + cvy * ixy,
-                           cvx * ixy + cvy * iyy, eulerian, out, i)
+                m += start[gy * nx + gx1 + 1] - start[gy * nx + gx0]
+            direct = m > _BLOCK
+            if not direct:
+                m = 0
+                for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    for kk in range(start[gy * nx + gx0], start[gy * nx + gx1 + 1]):
+                        lx[m] = sx[kk]
+                        ly[m] = sy[kk]
+                        lu[m] = su[kk]
+                        lv[m] = sv[kk]
+                        m += 1
+            for k in range(start[cell], start[cell + 1]):
+                xi = sx[k]
+                yi = sy[k]
+                ui = su[k]
+                vi = sv[k]
+                acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                if direct:  # a crowded block: read the candidates where they are
+                    for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                        acc = _range_sums(sx, sy, su, sv, start[gy * nx + gx0], start[gy * nx + gx1 + 1],
+                                          xi, yi, ui, vi, r2, acc)
+                else:
+                    acc = _range_sums(lx, ly, lu, lv, 0, m, xi, yi, ui, vi, r2, acc)
+                s, mx, my, mxx, mxy, myy, mu, mv, mux, muy, mvx, mvy = acc
+                i = order[k]
+                count[i] = np.int32(s)
+                if s < min_count:
+                    for q in range(19):
+                        out[q, i] = np.nan
+                    continue
+                mx /= s
+                my /= s
+                mu /= s
+                mv /= s
+                cxx = mxx / s - mx * mx
+                cxy = mxy / s - mx * my
+                cyy = myy / s - my * my
+                half_tr = 0.5 * (cxx + cyy)
+                rad = np.sqrt(0.25 * (cxx - cyy) ** 2 + cxy * cxy)
+                lmax = half_tr + rad
+                lmin = half_tr - rad
+                if lmin <= lmax / 1e12 or lmax <= 0.0:
+                    for q in range(18):
+                        out[q, i] = np.nan
+                    out[18, i] = np.inf
+                    continue
+                out[18, i] = lmax / lmin
+                det = cxx * cyy - cxy * cxy
+                ixx = cyy / det
+                ixy = -cxy / det
+                iyy = cxx / det
+                cux = mux / s - mu * mx
+                cuy = muy / s - mu * my
+                cvx = mvx / s - mv * mx
+                cvy = mvy / s - mv * my
+                _finite_strain(cux * ixx + cuy * ixy, cux * ixy + cuy * iyy, cvx * ixx + cvy * ixy,
+                               cvx * ixy + cvy * iyy, eulerian, out, i)
 
 
 def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
@@ -257,10 +292,12 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
     if not np.isfinite(cutoff) or cutoff <= 0:
         raise CdemInputError(f"strain cutoff {cutoff!r} m: expected a positive distance")
     n = px.size
-    x0, y0, x1, y1, count = masked_bounds(px, py, use)
-    if count == 0:
-        out = np.full((_NQ, n), np.nan)
-        out[18] = 0
+    x0, y0, x1, y1, nuse = masked_bounds(px, py, use)
+    out = np.empty((_NQ - 1, n))
+    count = np.empty(n, np.int32)
+    if nuse == 0:
+        out.fill(np.nan)
+        count.fill(0)
     else:
         span_x = x1 - x0
         span_y = y1 - y0
@@ -270,12 +307,22 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
             raise CdemInputError(f"strain cutoff {cutoff} m is tiny for a {span_x:.0f} x {span_y:.0f} m "
                                  "assembly; give the cutoff in metres (2 x the maximum radius)")
         start, order = cell_list(px, py, use, x0, y0, float(cutoff), nx, ny)
-        out = np.empty((_NQ, n))
         _strain_kernel(px, py, ux, uy, use, start, order, float(cutoff), nx, ny, int(min_count), frame == "eulerian",
-                       out, np.empty((4, order.size)))
-    cols = {name: out[j] for j, name in enumerate(QUANTITIES)}
-    cols["neighbours"] = cols["neighbours"].astype(np.int32)
-    return cols
+                       out, count, _scratch(4, order.size))
+    rows = iter(out)
+    return {name: count if name == "neighbours" else next(rows) for name in QUANTITIES}
+
+
+_scratch_store = threading.local()
+
+
+def _scratch(rows: int, cols: int) -> np.ndarray:
+    """A (rows, cols) float64 work array of this thread, reused from call to call (fresh memory costs
+    a page fault per page: at 1,000,000 elements more than the sorting it holds)."""
+    buf = getattr(_scratch_store, "buf", None)
+    if buf is None or buf.size < rows * cols:
+        buf = _scratch_store.buf = np.empty(rows * cols)
+    return buf[:rows * cols].reshape(rows, cols)
 
 
 def max_radius_of(run: Run, *increments) -> float:
@@ -311,11 +358,10 @@ def strain_arrays(run: Run, current=-1, reference="total", frame: str = "euleria
     if frame not in FRAMES:
         raise CdemInputError(f"frame {frame!r}: expected 'eulerian' or 'lagrangian'")
     i = resolve_index(run, current)
-    cur, ref, x0, y0, valid = paired_positions(run, i, resolve_reference(run, i, reference, lag))
+    cur, ref, x0, y0, ux, uy, _, use = paired_displacements(run, i, resolve_reference(run, i, reference, lag),
+                                                            include_walls)
     if cutoff_m is None:
         cutoff_m = 2.0 * max_radius_of(run, cur, ref)
-    use = valid if include_walls else valid & ~cur.is_wall
-    ux, uy = cur.x - x0, cur.y - y0
     px, py = (cur.x, cur.y) if frame == "eulerian" else (x0, y0)
     out = fit_strain(px, py, ux, uy, use, cutoff_m, frame)
     out["valid"], out["well_conditioned"] = _fit_flags(out["dudx"], out["condition_number"], out["jacobian"],

@@ -9,7 +9,7 @@ from scipy.linalg import polar
 
 import cdem_post
 from cdem_post.analysis import strain
-from cdem_post.analysis.strain import fit_strain
+from cdem_post.analysis.strain import _BLOCK, fit_strain
 from tests.naive import naive_gradients, naive_strain
 
 
@@ -123,6 +123,33 @@ def test_kernel_equals_naive_lstsq(frame):
             np.testing.assert_allclose(d, 0.0, atol=1e-6, err_msg=key)
         else:
             np.testing.assert_allclose(res[key][both], value[both], rtol=1e-7, atol=1e-9, err_msg=key)
+
+
+def test_crowded_blocks_equal_naive_lstsq():
+    # a dense cluster in a sparse field: some cells' 3 x 3 blocks hold more candidates than the
+    # kernel's local buffer (scanned in place), the others are gathered into it; both must agree
+    rng = np.random.default_rng(7)
+    px, py, ux, uy, use = random_field(300, seed=7)
+    cx = rng.uniform(1000, 1400, 1500)
+    cy = rng.uniform(800, 1200, 1500)
+    px, py = np.concatenate([px, cx]), np.concatenate([py, cy])
+    ux = np.concatenate([ux, 0.02 * cx - 0.01 * cy + rng.normal(0, 0.5, cx.size)])
+    uy = np.concatenate([uy, 0.03 * cy + rng.normal(0, 0.5, cx.size)])
+    use = np.concatenate([use, np.ones(cx.size, bool)])
+    cutoff = 250.0
+    cells, _, _ = np.histogram2d(px[use], py[use], bins=[np.arange(px[use].min(), px.max() + cutoff, cutoff),
+                                                         np.arange(py[use].min(), py.max() + cutoff, cutoff)])
+    padded = np.pad(cells, 1)
+    blocks = sum(padded[1 + i:padded.shape[0] - 1 + i, 1 + j:padded.shape[1] - 1 + j]
+                 for i in (-1, 0, 1) for j in (-1, 0, 1))
+    occupied = blocks[cells > 0]
+    assert occupied.max() > _BLOCK and occupied.min() <= _BLOCK
+    res = fit_strain(px, py, ux, uy, use, cutoff, "lagrangian")
+    ref, ref_count = naive_gradients(px, py, ux, uy, use, cutoff)
+    np.testing.assert_array_equal(res["neighbours"][use], ref_count[use])
+    both = np.isfinite(ref[:, 0])
+    np.testing.assert_array_equal(np.isfinite(res["dudx"]), both)
+    np.testing.assert_allclose(_grad(res)[both], ref[both], rtol=1e-9, atol=1e-12)
 
 
 def test_result_is_independent_of_thread_count():
