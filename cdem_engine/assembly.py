@@ -171,7 +171,7 @@ def read_assembly(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     x, y, r = table.values[:, 0], table.values[:, 1], table.values[:, 2]
     bad = np.flatnonzero(~(r > 0) | ~np.isfinite(x) | ~np.isfinite(y))
     if bad.size:
-        raise CdemInputError("expected finite positions and a radius > 0", path, int(table.body_lines[bad[0]]))
+        raise CdemInputError("expected finite positions and a radius > 0", path, table.line_of_row(int(bad[0])))
     return x.copy(), y.copy(), r.copy()
 
 

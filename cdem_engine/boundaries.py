@@ -243,23 +243,23 @@ def read_fault_file(path, width_m: float, height_m: float):
         raise CdemInputError("a fault needs at least two vertices", path)
     bad = np.flatnonzero(~np.isfinite(x) | ~np.isfinite(y))
     if bad.size:
-        raise CdemInputError("expected finite x y", path, int(table.body_lines[bad[0]]))
+        raise CdemInputError("expected finite x y", path, table.line_of_row(int(bad[0])))
     outside = np.flatnonzero((x < 0) | (x > width_m) | (y < -1e-6) | (y > height_m * 1.000001))
     if outside.size:
         k = int(outside[0])
         raise CdemInputError(f"vertex ({x[k]:g}, {y[k]:g}) is outside the {width_m:g} x {height_m:g} m assembly",
-                             path, int(table.body_lines[k]))
+                             path, table.line_of_row(int(k)))
     pts = np.column_stack([x, y])
     for a in range(x.size - 1):
         for b in range(a + 2, x.size - 1):
             if _segments_cross(pts[a], pts[a + 1], pts[b], pts[b + 1]):
                 raise CdemInputError(f"the trace crosses itself (segments {a + 1} and {b + 1})", path,
-                                     int(table.body_lines[b]))
+                                     table.line_of_row(int(b)))
     climb = np.flatnonzero(np.diff(y) >= 0)
     if climb.size:
         k = int(climb[0]) + 1
         raise CdemInputError("vertices must be ordered from the top down (y decreasing)", path,
-                             int(table.body_lines[k]))
+                             table.line_of_row(int(k)))
     # extend to the top (vertically) and to the base (along the last segment)
     if y[0] < height_m:
         x, y = np.r_[x[0], x], np.r_[height_m, y]

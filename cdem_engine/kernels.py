@@ -144,7 +144,7 @@ def contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, s
             ri = radius[i]
             tensile_law = model != MODEL_BONDED and law >= LAW_TENSILE_BOND
             for s in range(nbn[i]):
-                j = nb[i, s]
+                j = np.uint32(nb[i, s])  # listed slots hold j >= 0: unsigned, so no negative-index fix-up
                 dx = x[j] - x[i]
                 dy = y[j] - y[i]
                 d2 = dx * dx + dy * dy
@@ -257,7 +257,8 @@ def kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, g
     size = (n + _BLOCKS - 1) // _BLOCKS
     most = np.zeros(_BLOCKS)
     for b in prange(_BLOCKS):
-        for i in range(b * size, min((b + 1) * size, n)):
+        # unsigned bounds: array accesses with i need no negative-index fix-up
+        for i in range(np.uint64(b * size), np.uint64(min((b + 1) * size, n))):
             if not active[i]:
                 continue
             if wall[i]:
