@@ -19,8 +19,9 @@ its matrix from its blocks.
 Growing a store appends the new matrices and a new index after the old index, flushes them to
 disk, then rewrites the 24-byte superblock and flushes again. Until the superblock is rewritten the
 old one still points at the old, untouched index, so an import that is interrupted at any moment
-leaves the previous store valid. Reopening reads the superblock and the index and memory-maps the
-data: it costs milliseconds whatever the size.
+leaves the previous store valid; what was written after the last commit is truncated away when
+the writer closes (:class:`StoreWriter`). Reopening reads the superblock and the index and
+memory-maps the data: it costs milliseconds whatever the size.
 """
 
 from __future__ import annotations
