@@ -316,9 +316,16 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
 _scratch_store = threading.local()
 
 
+#: work arrays up to this many bytes are kept for the next call (one per thread)
+SCRATCH_MAX_BYTES = 64 << 20
+
+
 def _scratch(rows: int, cols: int) -> np.ndarray:
     """A (rows, cols) float64 work array of this thread, reused from call to call (fresh memory costs
-    a page fault per page: at 1,000,000 elements more than the sorting it holds)."""
+    a page fault per page: at 1,000,000 elements more than the sorting it holds); a larger one than
+    SCRATCH_MAX_BYTES is not kept."""
+    if rows * cols * 8 > SCRATCH_MAX_BYTES:
+        return np.empty((rows, cols))
     buf = getattr(_scratch_store, "buf", None)
     if buf is None or buf.size < rows * cols:
         buf = _scratch_store.buf = np.empty(rows * cols)

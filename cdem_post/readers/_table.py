@@ -60,13 +60,18 @@ def _decode(raw: bytes) -> str:
 
 _scratch = threading.local()
 
+#: files up to this size are read into a reused per-thread buffer; larger ones into fresh memory
+#: (a long-lived process should not keep a buffer the size of the largest file it ever read)
+SCRATCH_MAX_BYTES = 64 << 20
+
 
 def _scratch_buffer(size: int) -> np.ndarray:
     """This thread's reusable read buffer, at least ``size`` bytes (reading every file into fresh
     memory would fault in each page anew)."""
     buf = getattr(_scratch, "buf", None)
     if buf is None or buf.size < size:
-        buf = _scratch.buf = np.empty(max(size, 2 * (0 if buf is None else buf.size)), np.uint8)
+        grown = max(size, 2 * (0 if buf is None else buf.size))
+        buf = _scratch.buf = np.empty(min(grown, max(size, SCRATCH_MAX_BYTES)), np.uint8)
     return buf
 
 
@@ -80,6 +85,8 @@ def read_bytes(path: str | os.PathLike, scratch: bool = False) -> np.ndarray:
             if not scratch:
                 return np.frombuffer(fh.read(), np.uint8)
             room = os.fstat(fh.fileno()).st_size + 4096
+            if room > SCRATCH_MAX_BYTES:
+                return np.frombuffer(fh.read(), np.uint8)
             buf = _scratch_buffer(room)
             n = fh.readinto(memoryview(buf)[:room])
             if n < room:

@@ -7,6 +7,7 @@ import pytest
 
 import cdem_post
 from cdem_post.errors import CdemInputError
+from cdem_post.readers import _table
 from tests.conftest import FTB
 from tests.post.reader_conformance import ReaderConformance
 
@@ -84,3 +85,19 @@ def test_real_ftb_table():
     assert ref.layer[0] == 1 and ref.x[0] == 15.8133 and ref.y[0] == 7.5521 and ref.radius[0] == 12.5
     assert cur.x[0] == pytest.approx(15.8133 + 3746.0455, abs=1e-9)
     assert set(np.unique(ref.radius)) <= {12.5, 18.75, 25.0, 31.25}
+
+
+@pytest.mark.parametrize("cap", [1 << 26, 16])
+def test_tables_do_not_share_the_reused_read_buffer(tmp_path, monkeypatch, cap):
+    # files are read into one reused buffer (or fresh memory above the cap): a parsed table must
+    # not change when the next file is read
+    monkeypatch.setattr(_table, "SCRATCH_MAX_BYTES", cap)
+    a = tmp_path / "a.txt"
+    b = tmp_path / "b.txt"
+    a.write_text("# header\n1 2 0.5 1\n3 4 0.5 2\n")
+    b.write_text("9 9 9 9\n8 8 8 8\n7 7 7 7\n")
+    first = _table.parse_table(a)
+    kept = first.values.copy()
+    _table.parse_table(b)
+    np.testing.assert_array_equal(first.values, kept)
+    assert first.header == ["header"] and first.line_of_row(1) == 3
