@@ -6,7 +6,11 @@ commas, Windows line ends, Fortran ``D`` exponents, and C's spellings of special
 only some of these, so we scan the bytes ourselves:
 
 :func:`parse_lines` finds and converts every line after the header into a float64 array in
-one pass, in parallel over chunks of the buffer, counting the fields of every line. Numbers
+one pass, in parallel over chunks of the buffer, counting the fields of every line. Digits are
+read eight bytes at a time (one unaligned 64-bit load; the digit bytes found and converted with
+carry-free byte arithmetic), and so are the newlines that number the lines. A file whose every line
+is a clean row keeps nothing per line; one with blank, comment or bad lines is parsed again with
+per-line results for the table reader's checks and messages. Numbers
 whose decimal significand fits in 2**53 with a power of ten of at most 22 are converted exactly
 there (Clinger's fast path: one correctly rounded multiply or divide); the rare others are copied
 out and converted by numpy's correctly rounded ``strtod``, so every value equals what Python's
