@@ -40,7 +40,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from cdem_post.shared.cells import cell_list
+from cdem_post.shared.cells import cell_list, masked_bounds
 
 FLAG_COHESION = np.int8(1)
 FLAG_BOND = np.int8(2)
@@ -63,22 +63,15 @@ def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old
     """
     n = x.shape[0]
     K = nb.shape[1]
+    x0, y0, x1, y1, _ = masked_bounds(x, y, active)
+    if not np.isfinite(x0):  # no active element (with a position)
+        nbn[:] = 0
+        return 0
     rmax = 0.0
-    x0 = np.inf
-    y0 = np.inf
-    x1 = -np.inf
-    y1 = -np.inf
     for i in range(n):
         if active[i]:
             rmax = max(rmax, radius[i])
-            x0 = min(x0, x[i])
-            y0 = min(y0, y[i])
-            x1 = max(x1, x[i])
-            y1 = max(y1, y[i])
     cell = 2.0 * rmax + margin
-    if not np.isfinite(x0):
-        nbn[:] = 0
-        return 0
     nx = max(int((x1 - x0) / cell) + 1, 1)
     ny = max(int((y1 - y0) / cell) + 1, 1)
     start, order = cell_list(x, y, active, x0, y0, cell, nx, ny)

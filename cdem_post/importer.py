@@ -167,14 +167,13 @@ def _import_locked(reader: Reader, spath: str, frames, complete_only: bool, prog
                 if written >= BATCH_BYTES:
                     st = writer.commit(info)
                     written = 0
-        if writer is None and (st is None or st.info != info):
-            writer = _store.StoreWriter(spath, st, keep)
-        if writer is not None and (writer.pending or st is None or st.info != info):
+        if (writer is not None and writer.pending) or st is None or st.info != info:
+            if writer is None:  # nothing new, but no store yet or other options: write the index
+                writer = _store.StoreWriter(spath, st, keep)
             st = writer.commit(info)
     finally:
         if writer is not None:
             writer.close()
-    st.close()
-    run = Run(reader, _store.Store.open(spath), identity=identity)
+    run = Run(reader, st, identity=identity)  # the store as committed (its data is mapped on first use)
     return ImportResult(run=run, store_path=os.path.abspath(spath), parsed=parsed, reused=reused,
                         pending=pending)

@@ -290,9 +290,3 @@ class StoreWriter:
             if self._temp is not None and os.path.exists(self._temp):
                 os.unlink(self._temp)
             self._temp = None
-
-    def __enter__(self) -> "StoreWriter":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

@@ -39,8 +39,6 @@ result does not depend on the thread count.
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 import pandas as pd
 from numba import njit, prange
@@ -48,6 +46,7 @@ from numba import njit, prange
 from cdem_post.analysis.displacement import (element_columns, paired_displacements, resolve_index,
                                              resolve_reference)
 from cdem_post.shared.cells import cell_list, masked_bounds
+from cdem_post.shared.scratch import scratch
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
 
@@ -308,28 +307,9 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
                                  "assembly; give the cutoff in metres (2 x the maximum radius)")
         start, order = cell_list(px, py, use, x0, y0, float(cutoff), nx, ny)
         _strain_kernel(px, py, ux, uy, use, start, order, float(cutoff), nx, ny, int(min_count), frame == "eulerian",
-                       out, count, _scratch(4, order.size))
+                       out, count, scratch((4, order.size)))
     rows = iter(out)
     return {name: count if name == "neighbours" else next(rows) for name in QUANTITIES}
-
-
-_scratch_store = threading.local()
-
-
-#: work arrays up to this many bytes are kept for the next call (one per thread)
-SCRATCH_MAX_BYTES = 64 << 20
-
-
-def _scratch(rows: int, cols: int) -> np.ndarray:
-    """A (rows, cols) float64 work array of this thread, reused from call to call (fresh memory costs
-    a page fault per page: at 1,000,000 elements more than the sorting it holds); a larger one than
-    SCRATCH_MAX_BYTES is not kept."""
-    if rows * cols * 8 > SCRATCH_MAX_BYTES:
-        return np.empty((rows, cols))
-    buf = getattr(_scratch_store, "buf", None)
-    if buf is None or buf.size < rows * cols:
-        buf = _scratch_store.buf = np.empty(rows * cols)
-    return buf[:rows * cols].reshape(rows, cols)
 
 
 def max_radius_of(run: Run, *increments) -> float:

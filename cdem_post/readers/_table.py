@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import os
 import re
-import threading
 from dataclasses import dataclass
 
 import numpy as np
 
 from cdem_post.errors import CdemInputError
 from cdem_post.readers import _text
+from cdem_post.shared.scratch import scratch
 
 
 @dataclass(frozen=True)
@@ -58,37 +58,14 @@ def _decode(raw: bytes) -> str:
     return raw.decode("utf-8", "replace").rstrip("\r")
 
 
-_scratch = threading.local()
-
-#: files up to this size are read into a reused per-thread buffer; larger ones into fresh memory
-#: (a long-lived process should not keep a buffer the size of the largest file it ever read)
-SCRATCH_MAX_BYTES = 64 << 20
-
-
-def _scratch_buffer(size: int) -> np.ndarray:
-    """This thread's reusable read buffer, at least ``size`` bytes (reading every file into fresh
-    memory would fault in each page anew)."""
-    buf = getattr(_scratch, "buf", None)
-    if buf is None or buf.size < size:
-        grown = max(size, 2 * (0 if buf is None else buf.size))
-        buf = _scratch.buf = np.empty(min(grown, max(size, SCRATCH_MAX_BYTES)), np.uint8)
-    return buf
-
-
-def read_bytes(path: str | os.PathLike, scratch: bool = False) -> np.ndarray:
-    """The bytes of a file as a uint8 array.
-
-    With ``scratch`` the array is a view of this thread's reusable buffer: valid only until the
-    thread reads the next file this way."""
+def read_bytes(path: str | os.PathLike) -> np.ndarray:
+    """The bytes of a file as a uint8 array: a view of this thread's scratch buffer
+    (:func:`cdem_post.shared.scratch.scratch`), valid only until the thread reads the next file."""
     try:
         with open(path, "rb") as fh:
-            if not scratch:
-                return np.frombuffer(fh.read(), np.uint8)
             room = os.fstat(fh.fileno()).st_size + 4096
-            if room > SCRATCH_MAX_BYTES:
-                return np.frombuffer(fh.read(), np.uint8)
-            buf = _scratch_buffer(room)
-            n = fh.readinto(memoryview(buf)[:room])
+            buf = scratch(room, np.uint8)
+            n = fh.readinto(memoryview(buf))
             if n < room:
                 return buf[:n]
             rest = fh.read()  # it grew while we read it
@@ -117,7 +94,7 @@ def parse_table(path: str | os.PathLike, buf: np.ndarray | None = None,
     """
     path = str(path)
     if buf is None:
-        buf = read_bytes(path, scratch=True)  # nothing parsed below keeps a view of it
+        buf = read_bytes(path)  # a reused buffer: nothing parsed below keeps a view of it
     if buf.size and (buf[:1024] == 0).any():
         raise CdemInputError("looks like a binary file, expected a text table", path)
     lead = max_header_lines + 10

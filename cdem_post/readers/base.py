@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import os
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -138,6 +138,11 @@ def select_columns(values: np.ndarray, names: tuple[str, ...], path: str,
     return out, out_names
 
 
+@njit(cache=True, inline="always")
+def _bad_layer(v):
+    return (not np.isfinite(v)) | (v != np.floor(v))
+
+
 @njit(cache=True)
 def _first_bad_core(values):
     """(row, 0) for the first non-integral layer, (row, 1) for the first negative radius, else (-1, -1)."""
@@ -147,11 +152,11 @@ def _first_bad_core(values):
     # a branch-free pass over each column first (it vectorises); the row is looked for only on failure
     wrong = False
     for r in range(n):
-        wrong |= (not np.isfinite(layer[r])) | (layer[r] != np.floor(layer[r])) | (radius[r] < 0)
+        wrong |= _bad_layer(layer[r]) | (radius[r] < 0)
     if not wrong:
         return -1, -1
     for r in range(n):
-        if not np.isfinite(layer[r]) or layer[r] != np.floor(layer[r]):
+        if _bad_layer(layer[r]):
             return r, 0
         if radius[r] < 0:
             return r, 1

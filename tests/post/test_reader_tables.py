@@ -8,6 +8,7 @@ import pytest
 import cdem_post
 from cdem_post.errors import CdemInputError
 from cdem_post.readers import _table
+from cdem_post.shared import scratch as scratch_mod
 from tests.conftest import FTB
 from tests.post.reader_conformance import ReaderConformance
 
@@ -91,7 +92,7 @@ def test_real_ftb_table():
 def test_tables_do_not_share_the_reused_read_buffer(tmp_path, monkeypatch, cap):
     # files are read into one reused buffer (or fresh memory above the cap): a parsed table must
     # not change when the next file is read
-    monkeypatch.setattr(_table, "SCRATCH_MAX_BYTES", cap)
+    monkeypatch.setattr(scratch_mod, "SCRATCH_MAX_BYTES", cap)
     a = tmp_path / "a.txt"
     b = tmp_path / "b.txt"
     a.write_text("# header\n1 2 0.5 1\n3 4 0.5 2\n")
