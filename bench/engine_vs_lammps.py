@@ -9,10 +9,12 @@
    springs, Coulomb limit, viscous damping, gravity and time step (walls as rows of wall
    elements) with 2 numba threads. LAMMPS's contact damping (gamma_n) has no counterpart in the
    cdem method and is left in LAMMPS; ours counts only the free disks, not its wall elements.
-3. Prints element-steps per second for each; the wall time and element-steps per second of the
-   sample normal-fault run; last line ``speedup_vs_lammps: X`` (ours / LAMMPS at 10,000 disks).
+3. Each side is timed ``--rounds`` times, alternating LAMMPS and ours (the machine's speed drifts:
+   alternating gives both the same conditions); prints the median element-steps per second of
+   each and their ratio per packing, the wall time and element-steps per second of the sample
+   normal-fault run, and last ``speedup_vs_lammps: X``, the smaller of the two packings' ratios.
 
-    python bench/engine_vs_lammps.py [--lammps-bin DIR] [--steps 10000]
+    python bench/engine_vs_lammps.py [--lammps-bin DIR] [--steps 10000] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -145,28 +147,31 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lammps-bin", help="folder with LAMMPS's lmp and mpirun (a venv's bin)")
     ap.add_argument("--steps", type=int, default=10_000)
+    ap.add_argument("--rounds", type=int, default=3, help="timings of each side per packing (median)")
     args = ap.parse_args()
     import numba
 
     numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
     lmp, mpirun = find_lammps(args.lammps_bin)
-    ratio = None
+    ratios = []
     for tag in ("n10k", "n40k"):
         disks = settled(lmp, mpirun, tag)
         width = PACKINGS[tag][0]
-        t_lmp = time_lammps(lmp, mpirun, tag, args.steps)
-        t_ours = time_ours(disks, args.steps, width)
-        rate_lmp = disks.shape[0] * args.steps / t_lmp
-        rate_ours = disks.shape[0] * args.steps / t_ours
-        print(f"{disks.shape[0]:>6,} disks, {args.steps} steps: LAMMPS (2 MPI ranks) {rate_lmp / 1e6:6.2f} M "
-              f"atom-steps/s ({t_lmp:.2f} s); ours (2 threads) {rate_ours / 1e6:6.2f} M element-steps/s "
-              f"({t_ours:.2f} s); ratio {rate_ours / rate_lmp:.2f}", flush=True)
-        if tag == "n10k":
-            ratio = rate_ours / rate_lmp
+        t_lmp, t_ours = [], []
+        for _ in range(args.rounds):
+            t_lmp.append(time_lammps(lmp, mpirun, tag, args.steps))
+            t_ours.append(time_ours(disks, args.steps, width))
+        rate_lmp = disks.shape[0] * args.steps / np.median(t_lmp)
+        rate_ours = disks.shape[0] * args.steps / np.median(t_ours)
+        ratios.append(rate_ours / rate_lmp)
+        print(f"{disks.shape[0]:>6,} disks, {args.steps} steps, median of {args.rounds}: LAMMPS (2 MPI ranks) "
+              f"{rate_lmp / 1e6:6.2f} M atom-steps/s ({min(t_lmp):.2f}-{max(t_lmp):.2f} s); ours (2 threads) "
+              f"{rate_ours / 1e6:6.2f} M element-steps/s ({min(t_ours):.2f}-{max(t_ours):.2f} s); "
+              f"ratio {ratios[-1]:.2f}", flush=True)
     wall, rate = sample_run()
     print(f"sample normal-fault run (sample_runs/normal-fault.txt): {wall:.1f} s wall time, "
           f"{rate / 1e6:.2f} M element-steps/s")
-    print(f"speedup_vs_lammps: {ratio:.2f}")
+    print(f"speedup_vs_lammps: {min(ratios):.2f}")
 
 
 if __name__ == "__main__":

@@ -38,7 +38,9 @@ Elements do not rotate (translational degrees of freedom only, as in the brief's
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, prange
+from numba.core.extending import intrinsic
 
 from cdem_post.shared.cells import cell_list, masked_bounds
 
@@ -52,6 +54,22 @@ LAW_LITERAL = 2
 LAW_TENSILE_BOND = 3
 LAW_TENSILE_NORMAL = 4
 _BLOCKS = 64
+
+
+@intrinsic
+def _opaque(typingctx, value):
+    """``value`` unchanged, hidden from the optimiser (an empty inline-assembly statement).
+
+    LLVM turns ``a & mask`` with a 0/all-ones mask back into a branch on the condition behind it;
+    an opaque mask stays arithmetic, so the pair loop has no branch that changes from pair to pair.
+    """
+    sig = value(value)
+
+    def codegen(context, builder, signature, args):
+        ty = args[0].type
+        return builder.asm(ir.FunctionType(ty, [ty]), "", "=r,0", [args[0]], False)
+
+    return sig, codegen
 
 
 @njit(cache=True, parallel=True)
@@ -127,122 +145,142 @@ def contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, s
     """
     kn, ks, mu_ee, c_ee, model, r0, first_slip, flexural, law = material
     n = x.shape[0]
-    for i in prange(n):
-        fxi = 0.0
-        fyi = 0.0
-        s_xx = 0.0
-        s_yy = 0.0
-        s_xy = 0.0
-        if active[i] and not wall[i]:
-            ri = radius[i]
-            tensile_law = model != MODEL_BONDED and law >= LAW_TENSILE_BOND
-            for s in range(nbn[i]):
-                j = np.uint32(nb[i, s])  # listed slots hold j >= 0: unsigned, so no negative-index fix-up
-                dx = x[j] - x[i]
-                dy = y[j] - y[i]
-                d2 = dx * dx + dy * dy
-                R = ri + radius[j]
-                if model != MODEL_BONDED and d2 >= R * R and not (tensile_law and flags[i, s] & FLAG_COHESION):
-                    # a listed pair that does not touch (most of the skin): no force; the contact is lost
-                    if flags[i, s] != 0 or xs[i, s] != 0.0:
-                        xs[i, s] = 0.0
-                        flags[i, s] = flags[i, s] & ~FLAG_COHESION
-                    continue
-                d = np.sqrt(d2)
-                if d <= 0.0:
-                    continue
-                nx_ = dx / d
-                ny_ = dy / d
-                fn = 0.0  # along n: > 0 pulls i towards j
-                ft = 0.0  # along t = (-ny, nx)
-                fl = flags[i, s]
-                if model == MODEL_BONDED:
-                    if fl & FLAG_BOND:
-                        r0ij = r0 * min(strength_scale[i], strength_scale[j])
-                        if d - R >= r0ij * R:
-                            flags[i, s] = fl & ~FLAG_BOND
-                            if d < R:
+    K = nb.shape[1]
+    tensile_law = model != MODEL_BONDED and law >= LAW_TENSILE_BOND
+    size = (n + _BLOCKS - 1) // _BLOCKS
+    for b in prange(_BLOCKS):
+        engaged = np.empty(K, np.uint32)
+        xs_bits = xs.view(np.uint64)
+        for i in range(np.uint64(b * size), np.uint64(min((b + 1) * size, n))):
+            fxi = 0.0
+            fyi = 0.0
+            s_xx = 0.0
+            s_yy = 0.0
+            s_xy = 0.0
+            if active[i] and not wall[i]:
+                ri = radius[i]
+                # pass 1, without a branch that depends on the pair (a mispredicted one costs more than
+                # the work): which listed pairs are engaged (touching, bonded, or held in tension by
+                # cohesion), collected in slot order; a lost contact's spring and cohesion are reset
+                m = 0
+                for s in range(nbn[i]):
+                    j = np.uint32(nb[i, s])  # listed slots hold j >= 0: unsigned, so no negative-index fix-up
+                    dx = x[j] - x[i]
+                    dy = y[j] - y[i]
+                    R = ri + radius[j]
+                    fl = flags[i, s]
+                    held = tensile_law & ((fl & FLAG_COHESION) != 0)
+                    on = (model == MODEL_BONDED) | (dx * dx + dy * dy < R * R) | held
+                    keep = _opaque(np.uint64(0) - np.uint64(on))  # all ones if engaged, else 0
+                    xs_bits[i, s] &= keep
+                    flags[i, s] = fl & (np.int8(~FLAG_COHESION) | np.int8(keep & np.uint64(0xFF)))
+                    engaged[m] = s
+                    m += np.int64(on)
+                # pass 2: the contact law on the engaged pairs, in slot order
+                for q in range(m):
+                    s = engaged[q]
+                    j = np.uint32(nb[i, s])
+                    dx = x[j] - x[i]
+                    dy = y[j] - y[i]
+                    d2 = dx * dx + dy * dy
+                    R = ri + radius[j]
+                    d = np.sqrt(d2)
+                    if d <= 0.0:
+                        continue
+                    nx_ = dx / d
+                    ny_ = dy / d
+                    fn = 0.0  # along n: > 0 pulls i towards j
+                    ft = 0.0  # along t = (-ny, nx)
+                    fl = flags[i, s]
+                    if model == MODEL_BONDED:
+                        if fl & FLAG_BOND:
+                            r0ij = r0 * min(strength_scale[i], strength_scale[j])
+                            if d - R >= r0ij * R:
+                                flags[i, s] = fl & ~FLAG_BOND
+                                if d < R:
+                                    fn = kn * (d - R)
+                            else:
                                 fn = kn * (d - R)
-                        else:
+                        elif d < R:
                             fn = kn * (d - R)
-                    elif d < R:
-                        fn = kn * (d - R)
+                    else:
+                        coh = (fl & FLAG_COHESION) != 0
+                        if wall[j]:
+                            mu = group_mu[group[j]] * mu_scale[i]
+                            c0 = group_c[group[j]]
+                        elif flexural and layer[i] != layer[j]:
+                            mu = 0.0
+                            c0 = 0.0
+                        else:
+                            mu = mu_ee * min(mu_scale[i], mu_scale[j])
+                            c0 = c_ee * min(strength_scale[i], strength_scale[j])
+                        tensile = law >= LAW_TENSILE_BOND and coh
+                        if d < R or (tensile and kn * (d - R) < c0):
+                            fn = kn * (d - R)
+                            tx = -ny_
+                            ty = nx_
+                            vt = (vx[j] - vx[i]) * tx + (vy[j] - vy[i]) * ty
+                            xsi = xs[i, s] + vt * dt
+                            trial = ks * xsi
+                            press = -fn  # compression positive
+                            cc = c0 if coh else 0.0
+                            if law == LAW_ADDITIVE or law == LAW_TENSILE_BOND:
+                                limit = mu * press + cc
+                            elif law == LAW_LITERAL:
+                                limit = mu * press
+                                if coh:
+                                    trial += cc if xsi >= 0 else -cc
+                            else:  # LAW_NORMAL, LAW_TENSILE_NORMAL
+                                limit = mu * (press + cc)
+                            if limit < 0.0:
+                                limit = 0.0
+                            if abs(trial) > limit:
+                                trial = limit if trial > 0 else -limit
+                                xsi = trial / ks
+                                if law == LAW_LITERAL and coh:
+                                    xsi = (trial - (cc if trial >= 0 else -cc)) / ks
+                                if first_slip:
+                                    fl = fl & ~FLAG_COHESION
+                            xs[i, s] = xsi
+                            flags[i, s] = fl
+                            ft = trial
+                        else:
+                            xs[i, s] = 0.0
+                            flags[i, s] = fl & ~FLAG_COHESION
+                    if fn == 0.0 and ft == 0.0:
+                        continue
+                    cfx = fn * nx_ - ft * ny_
+                    cfy = fn * ny_ + ft * nx_
+                    fxi += cfx
+                    fyi += cfy
+                    if want_stress:
+                        lx = ri * nx_
+                        ly = ri * ny_
+                        s_xx -= cfx * lx
+                        s_yy -= cfy * ly
+                        s_xy -= 0.5 * (cfx * ly + cfy * lx)
+            fx[i] = fxi
+            fy[i] = fyi
+            if want_stress:
+                area = np.pi * radius[i] * radius[i]
+                if area > 0.0 and active[i] and not wall[i]:
+                    sxx[i] = s_xx / area
+                    syy[i] = s_yy / area
+                    sxy[i] = s_xy / area
                 else:
-                    coh = (fl & FLAG_COHESION) != 0
-                    if wall[j]:
-                        mu = group_mu[group[j]] * mu_scale[i]
-                        c0 = group_c[group[j]]
-                    elif flexural and layer[i] != layer[j]:
-                        mu = 0.0
-                        c0 = 0.0
-                    else:
-                        mu = mu_ee * min(mu_scale[i], mu_scale[j])
-                        c0 = c_ee * min(strength_scale[i], strength_scale[j])
-                    tensile = law >= LAW_TENSILE_BOND and coh
-                    if d < R or (tensile and kn * (d - R) < c0):
-                        fn = kn * (d - R)
-                        tx = -ny_
-                        ty = nx_
-                        vt = (vx[j] - vx[i]) * tx + (vy[j] - vy[i]) * ty
-                        xsi = xs[i, s] + vt * dt
-                        trial = ks * xsi
-                        press = -fn  # compression positive
-                        cc = c0 if coh else 0.0
-                        if law == LAW_ADDITIVE or law == LAW_TENSILE_BOND:
-                            limit = mu * press + cc
-                        elif law == LAW_LITERAL:
-                            limit = mu * press
-                            if coh:
-                                trial += cc if xsi >= 0 else -cc
-                        else:  # LAW_NORMAL, LAW_TENSILE_NORMAL
-                            limit = mu * (press + cc)
-                        if limit < 0.0:
-                            limit = 0.0
-                        if abs(trial) > limit:
-                            trial = limit if trial > 0 else -limit
-                            xsi = trial / ks
-                            if law == LAW_LITERAL and coh:
-                                xsi = (trial - (cc if trial >= 0 else -cc)) / ks
-                            if first_slip:
-                                fl = fl & ~FLAG_COHESION
-                        xs[i, s] = xsi
-                        flags[i, s] = fl
-                        ft = trial
-                    else:
-                        xs[i, s] = 0.0
-                        flags[i, s] = fl & ~FLAG_COHESION
-                if fn == 0.0 and ft == 0.0:
-                    continue
-                cfx = fn * nx_ - ft * ny_
-                cfy = fn * ny_ + ft * nx_
-                fxi += cfx
-                fyi += cfy
-                if want_stress:
-                    lx = ri * nx_
-                    ly = ri * ny_
-                    s_xx -= cfx * lx
-                    s_yy -= cfy * ly
-                    s_xy -= 0.5 * (cfx * ly + cfy * lx)
-        fx[i] = fxi
-        fy[i] = fyi
-        if want_stress:
-            area = np.pi * radius[i] * radius[i]
-            if area > 0.0 and active[i] and not wall[i]:
-                sxx[i] = s_xx / area
-                syy[i] = s_yy / area
-                sxy[i] = s_xy / area
-            else:
-                sxx[i] = 0.0
-                syy[i] = 0.0
-                sxy[i] = 0.0
+                    sxx[i] = 0.0
+                    syy[i] = 0.0
+                    sxy[i] = 0.0
 
 
 @njit(cache=True, parallel=True)
 def kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
-               damping, gx, gy, dt, half_only, x_ref, y_ref):
-    """Half kick (v += a dt/2) and, unless ``half_only``, drift (x += v dt) of every element.
+               damping, gx, gy, dt, kicks, drift, x_ref, y_ref):
+    """``kicks`` half kicks (v += a dt/2, each) and, if ``drift``, the drift (x += v dt) of every element.
 
     ``a = f/m + g − ν v / m`` with ``f`` the contact force plus the external force (ex, ey).
+    Two kicks are the closing half kick of one step and the opening one of the next (the force
+    does not change between them): one pass over the elements instead of two, the same arithmetic.
     Walls take their group's velocity. Returns the largest squared displacement since
     (x_ref, y_ref), for the Verlet-skin rebuild test.
     """
@@ -261,10 +299,18 @@ def kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, g
             else:
                 im = inv_mass[i]
                 h = 0.5 * dt
-                # implicit in the damping term: stable for any ν dt / m
-                vx[i] = (vx[i] + h * ((fx[i] + ex[i]) * im + gx)) / (1.0 + h * damping * im)
-                vy[i] = (vy[i] + h * ((fy[i] + ey[i]) * im + gy)) / (1.0 + h * damping * im)
-            if not half_only:
+                ax = (fx[i] + ex[i]) * im + gx
+                ay = (fy[i] + ey[i]) * im + gy
+                shrink = 1.0 + h * damping * im
+                ux = vx[i]
+                uy = vy[i]
+                for _ in range(kicks):
+                    # implicit in the damping term: stable for any ν dt / m
+                    ux = (ux + h * ax) / shrink
+                    uy = (uy + h * ay) / shrink
+                vx[i] = ux
+                vy[i] = uy
+            if drift:
                 x[i] += vx[i] * dt
                 y[i] += vy[i] * dt
                 ddx = x[i] - x_ref[i]
@@ -288,8 +334,9 @@ def run_steps(nsteps, start_mid_step, elements, contacts, material, group_mu, gr
     limit = (0.5 * margin) ** 2
     for step in range(nsteps):
         if not (start_mid_step and step == 0):
+            # the closing half kick of the step before (if any) with this step's opening kick and drift
             moved = kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
-                               damping, gx, gy, dt, False, x_ref, y_ref)
+                               damping, gx, gy, dt, 1 if step == 0 else 2, True, x_ref, y_ref)
             if moved > limit:
                 most = build_neighbours(x, y, radius, active, wall, margin, nb2, nbn2, xs2, flags2,
                                         nb, nbn, xs, flags)
@@ -304,6 +351,7 @@ def run_steps(nsteps, start_mid_step, elements, contacts, material, group_mu, gr
         contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, strength_scale, nb, nbn, xs,
                        flags, material, group_mu, group_c, dt, fx, fy, sxx, syy, sxy,
                        stress_at_end and step == nsteps - 1)
+    if nsteps > 0:
         kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
-                   damping, gx, gy, dt, True, x_ref, y_ref)
+                   damping, gx, gy, dt, 1, False, x_ref, y_ref)
     return nsteps, 0

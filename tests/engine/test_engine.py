@@ -111,9 +111,9 @@ def test_damping_decays_a_free_element_exactly():
     inv = np.array([1.0 / m])
     for _ in range(1000):
         kernels.kick_drift(x, y, vx, vy, z, z, z, z, inv, np.zeros(n, bool), np.ones(n, bool), np.zeros(1),
-                           np.zeros(1), np.full(n, -1, np.int32), nu, 0.0, 0.0, dt, False, x.copy(), y.copy())
+                           np.zeros(1), np.full(n, -1, np.int32), nu, 0.0, 0.0, dt, 1, True, x.copy(), y.copy())
         kernels.kick_drift(x, y, vx, vy, z, z, z, z, inv, np.zeros(n, bool), np.ones(n, bool), np.zeros(1),
-                           np.zeros(1), np.full(n, -1, np.int32), nu, 0.0, 0.0, dt, True, x.copy(), y.copy())
+                           np.zeros(1), np.full(n, -1, np.int32), nu, 0.0, 0.0, dt, 1, False, x.copy(), y.copy())
     # each half kick divides v by (1 + nu dt / 2m): stable for any step, and within 1 % of exp(-nu t / m)
     assert vx[0] == pytest.approx((1 + nu * dt / (2 * m)) ** -2000, rel=1e-12)
     assert vx[0] == pytest.approx(math.exp(-nu * 10.0 / m), rel=1e-2)
@@ -218,6 +218,42 @@ def test_resume_equals_uninterrupted(normal_fault_run, tmp_path):
     for k in range(sim_full.increments_after + 2):
         name = f"modelresults{k}.txt"
         assert filecmp.cmp(full / name, folder / name, shallow=False), name
+
+
+def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path):
+    # run_steps fuses each step's closing half kick with the next step's opening kick and drift into
+    # one pass: the result must be that of the plain sequence kick+drift, forces, half kick, bit for bit
+    sim = Simulation(tiny(), tmp_path / "vv")
+    sim.initialise()
+    rng = np.random.default_rng(1)
+    free = ~sim.wall
+    sim.vx[free] = rng.normal(0, 0.05, free.sum())
+    sim.vy[free] = rng.normal(0, 0.05, free.sum())
+    sim._forces_now()
+    d = sim.d
+    gvx, gvy = sim.group_velocities(rest=True)
+    margin = 100.0 * sim.margin  # a skin wide enough that no rebuild falls inside the steps
+    copies = [[a.copy() for a in sim._elements()], [a.copy() for a in sim._contacts()]]
+    x0 = sim.x.copy()
+    done, most = kernels.run_steps(7, False, tuple(copies[0]), tuple(copies[1]), sim._material(), sim.group_mu,
+                                   sim.group_c, gvx, gvy, d.damping_ns_per_m, 0.0, -sim.p.gravity, d.dt_s, margin,
+                                   False)
+    assert (done, most) == (7, 0)
+    (x, y, vx, vy, fx, fy, ex, ey, radius, inv_mass, wall, active, group, layer, mu_scale, strength_scale,
+     x_ref, y_ref, sxx, syy, sxy) = sim._elements()
+    nb, nbn, xs, flags = sim._contacts()[:4]
+    for _ in range(7):
+        kernels.kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, gvx, gvy, group,
+                           d.damping_ns_per_m, 0.0, -sim.p.gravity, d.dt_s, 1, True, x_ref, y_ref)
+        kernels.contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, strength_scale, nb, nbn,
+                               xs, flags, sim._material(), sim.group_mu, sim.group_c, d.dt_s, fx, fy, sxx, syy, sxy,
+                               False)
+        kernels.kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, gvx, gvy, group,
+                           d.damping_ns_per_m, 0.0, -sim.p.gravity, d.dt_s, 1, False, x_ref, y_ref)
+    for got, want in zip(copies[0][:6], (x, y, vx, vy, fx, fy)):
+        assert got.tobytes() == want.tobytes()
+    assert copies[1][2].tobytes() == xs.tobytes() and copies[1][3].tobytes() == flags.tobytes()
+    assert np.abs(x - x0).max() > 0.0 and np.abs(fx).max() > 0.0  # the elements moved and touch
 
 
 def test_same_result_for_one_and_two_threads(tmp_path):

@@ -193,3 +193,36 @@ def test_weak_elements_use_the_reduced_friction():
     s["vy"][1] = 100.0
     _, fy = forces(s, dt=1.0)
     assert abs(fy[0]) == pytest.approx(0.2 * 0.5 * KN * 0.1)
+
+
+def test_lost_contacts_between_engaged_ones_are_reset_and_the_rest_kept():
+    # element 0 lists four neighbours in the order apart, touching, apart, touching: the two lost
+    # ones are reset (spring 0, cohesion gone), the engaged ones keep their history and give the
+    # same force as when they are listed alone
+    x = np.array([0.0, 2.5, 1.9, 0.0, 0.0])
+    y = np.array([0.0, 0.0, 0.0, -2.5, 1.95])
+    n = x.size
+
+    def run(listed):
+        s = pair()
+        s.update(x=x.copy(), y=y.copy(), vx=np.zeros(n), vy=np.zeros(n), radius=np.ones(n), active=np.ones(n, bool),
+                 wall=np.zeros(n, bool), group=np.full(n, -1, np.int32), mu_scale=np.ones(n),
+                 strength_scale=np.ones(n), layer=np.ones(n, np.int64), fx=np.zeros(n), fy=np.zeros(n),
+                 sxx=np.zeros(n), syy=np.zeros(n), sxy=np.zeros(n))
+        s["material"] = (KN, KS, 0.5, 3e7, kernels.MODEL_FRICTIONAL, 0.01, True, False, kernels.LAW_NORMAL)
+        s["nb"] = np.full((n, 4), -1, np.int32)
+        s["nb"][0, :len(listed)] = listed
+        s["nbn"] = np.array([len(listed), 0, 0, 0, 0], np.int32)
+        s["xs"] = np.zeros((n, 4))
+        s["xs"][0, :len(listed)] = 1e-4
+        s["flags"] = np.zeros((n, 4), np.int8)
+        s["flags"][0, :len(listed)] = kernels.FLAG_COHESION
+        forces(s, dt=1e-3)
+        return s
+
+    mixed = run([1, 2, 3, 4])
+    alone = run([2, 4])
+    assert mixed["fx"][0] == alone["fx"][0] and mixed["fy"][0] == alone["fy"][0]
+    assert mixed["fx"][0] != 0.0 and mixed["fy"][0] != 0.0
+    assert mixed["xs"][0].tolist() == [0.0, 1e-4, 0.0, 1e-4]
+    assert mixed["flags"][0].tolist() == [0, kernels.FLAG_COHESION, 0, kernels.FLAG_COHESION]
