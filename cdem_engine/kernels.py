@@ -31,8 +31,15 @@ Contact laws (BRIEF §3), d the centre distance, R = ri + rj, n the unit vector 
   ``μ (Fn + C0)`` (Fn signed, negative in tension).
 
 Motion: ``m a = Σ contact forces − ν v + m g``, velocity Verlet (half kick, drift, force, half
-kick; damping uses the half-step velocity). Walls move with their prescribed velocities.
+kick; damping uses the half-step velocity; in ``run_steps`` a step's closing half kick and the
+next step's opening kick and drift are one pass). Walls move with their prescribed velocities.
 Elements do not rotate (translational degrees of freedom only, as in the brief's force sum).
+
+Speed: the contact kernel takes each element's row in two passes. The first, with no branch
+that depends on the pair, finds the engaged pairs (a settled bed lists ~5 pairs per element of
+which ~3 touch, in no order a branch predictor can learn: a mispredicted "touching?" branch cost
+more than the whole first pass) and resets the lost ones by bit masks; the second applies the law
+to the engaged pairs only, in slot order, so every sum is the one the plain loop makes.
 """
 
 from __future__ import annotations

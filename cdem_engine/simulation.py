@@ -6,7 +6,7 @@ One step (velocity Verlet, :func:`cdem_engine.kernels.run_steps`)::
     x += v dt                                          (drift)
     if some element moved more than skin/2 since the last neighbour build: rebuild the Verlet list
     F = contact forces (+ external forces)           (per element, full neighbour list)
-    v += (F/m + g) dt/2, damped                       (half kick)
+    v += (F/m + g) dt/2, damped                       (half kick; one pass with the next step's first)
 
 The run::
 
