@@ -248,18 +248,18 @@ def read_fault_file(path, width_m: float, height_m: float):
     if outside.size:
         k = int(outside[0])
         raise CdemInputError(f"vertex ({x[k]:g}, {y[k]:g}) is outside the {width_m:g} x {height_m:g} m assembly",
-                             path, table.line_of_row(int(k)))
+                             path, table.line_of_row(k))
     pts = np.column_stack([x, y])
     for a in range(x.size - 1):
         for b in range(a + 2, x.size - 1):
             if _segments_cross(pts[a], pts[a + 1], pts[b], pts[b + 1]):
                 raise CdemInputError(f"the trace crosses itself (segments {a + 1} and {b + 1})", path,
-                                     table.line_of_row(int(b)))
+                                     table.line_of_row(b))
     climb = np.flatnonzero(np.diff(y) >= 0)
     if climb.size:
         k = int(climb[0]) + 1
         raise CdemInputError("vertices must be ordered from the top down (y decreasing)", path,
-                             table.line_of_row(int(k)))
+                             table.line_of_row(k))
     # extend to the top (vertically) and to the base (along the last segment)
     if y[0] < height_m:
         x, y = np.r_[x[0], x], np.r_[height_m, y]

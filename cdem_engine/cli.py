@@ -151,17 +151,15 @@ def cmd_run(args) -> int:
 def cmd_stop(args) -> int:
     from cdem_engine import writers
 
-    from cdem_post.shared.markers import run_status
+    from cdem_post.shared.markers import STATUS_MARKERS, run_status
 
     folder = args.folder
     if not os.path.isfile(os.path.join(folder, writers.RUNTIME_FILE)):
         raise CdemInputError("is not a cdem-engine run folder (no runtime.txt)", folder)
     status = run_status(folder)
     if status != "running":
-        marker = {"complete": writers.COMPLETE_MARKER, "failed": writers.FAILED_MARKER,
-                  "stopped": writers.STOPPED_MARKER}[status]
         state = "already stopped" if status == "stopped" else status
-        raise CdemInputError(f"the run is {state} ({marker}); nothing to stop", folder)
+        raise CdemInputError(f"the run is {state} ({STATUS_MARKERS[status]}); nothing to stop", folder)
     path = writers.request_stop(folder, "requested by cdem-engine stop")
     print("stop requested; the engine stops within one chunk of steps and writes run_stopped.txt", file=sys.stderr)
     print(os.path.abspath(path))

@@ -221,8 +221,7 @@ def contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, s
                         else:
                             mu = mu_ee * min(mu_scale[i], mu_scale[j])
                             c0 = c_ee * min(strength_scale[i], strength_scale[j])
-                        tensile = law >= LAW_TENSILE_BOND and coh
-                        if d < R or (tensile and kn * (d - R) < c0):
+                        if d < R or (tensile_law and coh and kn * (d - R) < c0):
                             fn = kn * (d - R)
                             tx = -ny_
                             ty = nx_

@@ -17,11 +17,13 @@ FAILED_MARKER = "run_failed.txt"
 STOPPED_MARKER = "run_stopped.txt"
 STOP_REQUEST = "stop_requested.txt"
 STATUSES = ("running", "complete", "failed", "stopped")
+#: the marker of each ended status, in the order they are looked for (a failure wins)
+STATUS_MARKERS = {"failed": FAILED_MARKER, "complete": COMPLETE_MARKER, "stopped": STOPPED_MARKER}
 
 
 def run_status(folder: str | os.PathLike) -> str:
     """``complete``, ``failed`` or ``stopped`` from the folder's markers, else ``running``."""
-    for marker, status in ((FAILED_MARKER, "failed"), (COMPLETE_MARKER, "complete"), (STOPPED_MARKER, "stopped")):
+    for status, marker in STATUS_MARKERS.items():
         if os.path.exists(os.path.join(folder, marker)):
             return status
     return "running"
