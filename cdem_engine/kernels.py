@@ -6,11 +6,16 @@ Data layout (struct of arrays, SI units, per metre of thickness):
   absent elements), ``wall`` (bool), ``active`` (bool: takes part in contacts), ``group``
   (int32, a wall's motion group; -1 for free elements), ``mu_scale``/``strength_scale`` (per
   element multipliers of friction / cohesion or breaking strain, 1 by default);
-- contacts: a *full* Verlet list ``nb`` (n, K) int32 (-1 pads) with counts ``nbn``: each pair is
-  listed from both sides, so every element writes only its own row and no atomics are needed;
-  per slot the tangential spring displacement ``xs`` (m) and ``flags`` (bit 0: cohesion intact,
-  bit 1: bond intact). The two slots of a pair evolve as exact mirrors (the same floating-point
-  operations on negated inputs), so forces are exactly opposite.
+- contacts: a Verlet list ``nb`` (n, K) int32 (-1 pads) with counts ``nbn``, per slot the tangential
+  spring displacement ``xs`` (m) and ``flags`` (bit 0: cohesion intact, bit 1: bond intact). The
+  elements are cut into *Newton blocks* of consecutive indices (``newton_block_size``: 8 blocks,
+  more beyond 65,536 elements; a function of n only, so results do not depend on the thread
+  count). A pair inside one block is listed once, in the row of its lower index, which computes
+  it and gives j the opposite force (Newton's third law; one thread owns the block, so no
+  atomics). A pair across two blocks, and a free element's pair with a wall, is listed in the
+  free elements' rows, from both sides when both are free: each side writes only its own forces.
+  Walls list nothing. ``listed_twice`` finds a list that breaks this rule (one made before it:
+  the force kernel would count such a pair twice).
 
 Contact laws (BRIEF §3), d the centre distance, R = ri + rj, n the unit vector from i to j:
 
@@ -35,7 +40,9 @@ kick; damping uses the half-step velocity; in ``run_steps`` a step's closing hal
 next step's opening kick and drift are one pass). Walls move with their prescribed velocities.
 Elements do not rotate (translational degrees of freedom only, as in the brief's force sum).
 
-Speed: the contact kernel takes each element's row in two passes. The first, with no branch
+Speed: each pair inside a Newton block is computed once (half the law's work; a pair's force on j
+is exactly the negation of the force j would compute, so only the order of j's sum differs from a
+full list). The contact kernel takes each element's row in two passes. The first, with no branch
 that depends on the pair, finds the engaged pairs (a settled bed lists ~5 pairs per element of
 which ~3 touch, in no order a branch predictor can learn: a mispredicted "touching?" branch cost
 more than the whole first pass) and resets the lost ones by bit masks; the second applies the law
@@ -61,6 +68,8 @@ LAW_LITERAL = 2
 LAW_TENSILE_BOND = 3
 LAW_TENSILE_NORMAL = 4
 _BLOCKS = 64
+_NEWTON_BLOCKS = 8  # at least; doubled while each block would still hold >= _NEWTON_MIN_SIZE elements
+_NEWTON_MIN_SIZE = 4096
 
 
 @intrinsic
@@ -79,12 +88,37 @@ def _opaque(typingctx, value):
     return sig, codegen
 
 
+@njit(cache=True)
+def newton_block_size(n):
+    """Elements per Newton block for n elements: 8 blocks, doubled while blocks keep >= 4,096 elements.
+
+    A power-of-two count of blocks shares out evenly over 2, 4 or 8 threads; the size depends
+    on n only, so which pairs are computed once (and so every result) is the same for any
+    number of threads.
+    """
+    blocks = _NEWTON_BLOCKS
+    while n // (2 * blocks) >= _NEWTON_MIN_SIZE:
+        blocks *= 2
+    return max((n + blocks - 1) // blocks, 1)
+
+
+def listed_twice(nb, nbn, wall) -> bool:
+    """Whether a list holds a pair inside a Newton block in the higher element's row too (an old full list)."""
+    n, K = nb.shape
+    i = np.repeat(np.arange(n), K).reshape(n, K)
+    j = np.where(np.arange(K)[None, :] < nbn[:, None], nb, n)
+    size = newton_block_size(n)
+    inside = (j < i) & (j // size == i // size)
+    return bool(np.any(inside & ~wall[np.minimum(j, n - 1)]))
+
+
 @njit(cache=True, parallel=True)
 def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old_nb, old_nbn, old_xs, old_flags):
-    """Rebuild the full Verlet list: pairs with d < ri + rj + margin (wall–wall pairs left out).
+    """Rebuild the Verlet list: pairs with d < ri + rj + margin, in the rows the module docstring says.
 
-    History (xs, flags) of pairs that were listed before is carried over. Returns the largest
-    neighbour count found (> K means the arrays were too small: nothing beyond K was stored).
+    History (xs, flags) of pairs that were listed before, in either element's row, is carried
+    over (the two slots of a pair hold the same values). Returns the largest neighbour count
+    found (> K means the arrays were too small: nothing beyond K was stored).
     """
     n = x.shape[0]
     K = nb.shape[1]
@@ -102,21 +136,24 @@ def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old
     start, order = cell_list(x, y, active, x0, y0, cell, nx, ny)
     most = np.zeros(_BLOCKS, np.int64)
     size = (n + _BLOCKS - 1) // _BLOCKS
+    own = newton_block_size(n)
     for b in prange(_BLOCKS):
         for i in range(b * size, min((b + 1) * size, n)):
             nbn[i] = 0
-            if not active[i]:
+            if not active[i] or wall[i]:
+                nb[i, :] = -1
                 continue
             cx = min(max(int((x[i] - x0) / cell), 0), nx - 1)
             cy = min(max(int((y[i] - y0) / cell), 0), ny - 1)
+            block = i // own
             count = 0
             for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
                     c = gy * nx + gx
                     for k in range(start[c], start[c + 1]):
                         j = order[k]
-                        if j == i or (wall[i] and wall[j]):
-                            continue
+                        if j == i or (j < i and not wall[j] and j // own == block):
+                            continue  # itself, or a pair that j's row holds
                         dx = x[j] - x[i]
                         dy = y[j] - y[i]
                         reach = radius[i] + radius[j] + margin
@@ -125,11 +162,19 @@ def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old
                                 nb[i, count] = j
                                 xs[i, count] = 0.0
                                 flags[i, count] = 0
+                                found = False
                                 for s in range(old_nbn[i]):
                                     if old_nb[i, s] == j:
                                         xs[i, count] = old_xs[i, s]
                                         flags[i, count] = old_flags[i, s]
+                                        found = True
                                         break
+                                if not found:  # held in j's row before (the blocks moved as n changed)
+                                    for s in range(old_nbn[j]):
+                                        if old_nb[j, s] == i:
+                                            xs[i, count] = old_xs[j, s]
+                                            flags[i, count] = old_flags[j, s]
+                                            break
                             count += 1
             nbn[i] = min(count, K)
             most[b] = max(most[b], count)
@@ -154,11 +199,19 @@ def contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, s
     n = x.shape[0]
     K = nb.shape[1]
     tensile_law = model != MODEL_BONDED and law >= LAW_TENSILE_BOND
-    size = (n + _BLOCKS - 1) // _BLOCKS
-    for b in prange(_BLOCKS):
+    size = newton_block_size(n)
+    for b in prange((n + size - 1) // size):
         engaged = np.empty(K, np.uint32)
         xs_bits = xs.view(np.uint64)
-        for i in range(np.uint64(b * size), np.uint64(min((b + 1) * size, n))):
+        lo = np.uint64(b * size)
+        hi = np.uint64(min((b + 1) * size, n))
+        fx[lo:hi] = 0.0
+        fy[lo:hi] = 0.0
+        if want_stress:
+            sxx[lo:hi] = 0.0
+            syy[lo:hi] = 0.0
+            sxy[lo:hi] = 0.0
+        for i in range(lo, hi):
             fxi = 0.0
             fyi = 0.0
             s_xx = 0.0
@@ -259,20 +312,30 @@ def contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, s
                     cfy = fn * ny_ + ft * nx_
                     fxi += cfx
                     fyi += cfy
+                    newton = j >= lo and j < hi and not wall[j]  # j > i in the block: its share of the pair
+                    if newton:
+                        fx[j] -= cfx
+                        fy[j] -= cfy
                     if want_stress:
                         lx = ri * nx_
                         ly = ri * ny_
                         s_xx -= cfx * lx
                         s_yy -= cfy * ly
                         s_xy -= 0.5 * (cfx * ly + cfy * lx)
-            fx[i] = fxi
-            fy[i] = fyi
+                        if newton:  # f_j = −f, l_j = −rj n
+                            lx = radius[j] * nx_
+                            ly = radius[j] * ny_
+                            sxx[j] -= cfx * lx
+                            syy[j] -= cfy * ly
+                            sxy[j] -= 0.5 * (cfx * ly + cfy * lx)
+            fx[i] += fxi
+            fy[i] += fyi
             if want_stress:
                 area = np.pi * radius[i] * radius[i]
                 if area > 0.0 and active[i] and not wall[i]:
-                    sxx[i] = s_xx / area
-                    syy[i] = s_yy / area
-                    sxy[i] = s_xy / area
+                    sxx[i] = (sxx[i] + s_xx) / area
+                    syy[i] = (syy[i] + s_yy) / area
+                    sxy[i] = (sxy[i] + s_xy) / area
                 else:
                     sxx[i] = 0.0
                     syy[i] = 0.0

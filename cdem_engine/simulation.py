@@ -506,6 +506,8 @@ class Simulation:
             self.sea_level0 = None if np.isnan(sea) else sea
         self.nb2, self.nbn2 = np.full_like(self.nb, -1), np.zeros_like(self.nbn)
         self.xs2, self.flags2 = np.zeros_like(self.xs), np.zeros_like(self.flags)
+        if kernels.listed_twice(self.nb, self.nbn, self.wall):  # a checkpoint from before the Newton blocks
+            self._rebuild()
 
     # -- the loop ----------------------------------------------------------------------------
     def advance(self, nsteps: int, stress_at_end: bool, rest: bool = False) -> None:

@@ -226,3 +226,121 @@ def test_lost_contacts_between_engaged_ones_are_reset_and_the_rest_kept():
     assert mixed["fx"][0] != 0.0 and mixed["fy"][0] != 0.0
     assert mixed["xs"][0].tolist() == [0.0, 1e-4, 0.0, 1e-4]
     assert mixed["flags"][0].tolist() == [0, kernels.FLAG_COHESION, 0, kernels.FLAG_COHESION]
+
+
+def packed_bed(n=2000, seed=3):
+    """n disks of radius 0.4-0.6 m jittered on a 1 m grid (many overlaps), the last row walls."""
+    rng = np.random.default_rng(seed)
+    side = int(np.ceil(np.sqrt(n)))
+    k = np.arange(n)
+    x = (k % side) + rng.uniform(-0.1, 0.1, n)
+    y = (k // side) + rng.uniform(-0.1, 0.1, n)
+    r = rng.uniform(0.4, 0.6, n)
+    wall = k >= n - side
+    return x, y, r, wall
+
+
+def built(x, y, r, wall, K=16):
+    n = x.size
+    active = np.ones(n, bool)
+    c = (np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8))
+    old = (np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8))
+    assert kernels.build_neighbours(x, y, r, active, wall, 0.05, *c, *old) <= K
+    return c
+
+
+def test_newton_blocks_list_a_pair_once_inside_a_block_and_give_the_pair_forces():
+    from scipy.spatial import cKDTree
+
+    x, y, r, wall = packed_bed()
+    n = x.size
+    nb, nbn, xs, flags = built(x, y, r, wall)
+    size = kernels.newton_block_size(n)
+    assert size == 250  # 8 blocks
+    rows = np.repeat(np.arange(n), nbn)
+    cols = nb[nb >= 0]
+    listed = {}
+    for i, j in zip(rows.tolist(), cols.tolist()):
+        listed.setdefault((min(i, j), max(i, j)), []).append(i)
+    pairs = cKDTree(np.column_stack([x, y])).query_pairs(1.25, output_type="ndarray")
+    d = np.hypot(*(np.column_stack([x, y])[pairs[:, 1]] - np.column_stack([x, y])[pairs[:, 0]]).T)
+    near = pairs[(d < r[pairs[:, 0]] + r[pairs[:, 1]] + 0.05) & ~(wall[pairs[:, 0]] & wall[pairs[:, 1]])]
+    assert set(listed) == set(map(tuple, near.tolist()))
+    for (i, j), where in listed.items():
+        if wall[j]:
+            assert where == [i]  # in the free element's row only
+        elif i // size == j // size:
+            assert where == [i]  # once, in the lower element's row
+        else:
+            assert sorted(where) == [i, j]  # across two blocks: from both sides
+    # forces and stress on the first call (springs at zero, dt = 0: normal forces only) against numpy
+    s = pair()
+    s.update(x=x, y=y, vx=np.zeros(n), vy=np.zeros(n), radius=r, active=np.ones(n, bool), wall=wall,
+             group=np.where(wall, 0, -1).astype(np.int32), mu_scale=np.ones(n), strength_scale=np.ones(n),
+             layer=np.ones(n, np.int64), nb=nb, nbn=nbn, xs=xs, flags=flags, fx=np.full(n, 7.0), fy=np.full(n, 7.0),
+             sxx=np.full(n, 7.0), syy=np.full(n, 7.0), sxy=np.full(n, 7.0))
+    fx, fy = forces(s, stress=True)
+    i, j = near.T
+    dx, dy = x[j] - x[i], y[j] - y[i]
+    dist = np.hypot(dx, dy)
+    f = np.where(dist < r[i] + r[j], KN * (dist - r[i] - r[j]), 0.0)  # along n, > 0 pulls i to j
+    want = {"fx": np.zeros(n), "fy": np.zeros(n), "sxx": np.zeros(n), "syy": np.zeros(n), "sxy": np.zeros(n)}
+    for e, sign, rad in ((i, 1.0, r[i]), (j, -1.0, r[j])):
+        cfx, cfy = sign * f * dx / dist, sign * f * dy / dist
+        lx, ly = sign * rad * dx / dist, sign * rad * dy / dist
+        np.add.at(want["fx"], e, cfx)
+        np.add.at(want["fy"], e, cfy)
+        np.add.at(want["sxx"], e, -cfx * lx)
+        np.add.at(want["syy"], e, -cfy * ly)
+        np.add.at(want["sxy"], e, -0.5 * (cfx * ly + cfy * lx))
+    free = ~wall
+    scale = KN * 0.2
+    np.testing.assert_allclose(fx[free], want["fx"][free], rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(fy[free], want["fy"][free], rtol=0, atol=1e-12 * scale)
+    assert np.all(fx[wall] == 0.0) and np.all(s["sxx"][wall] == 0.0)
+    area = np.pi * r ** 2
+    for k in ("sxx", "syy", "sxy"):
+        np.testing.assert_allclose(s[k][free], want[k][free] / area[free], rtol=0, atol=1e-12 * scale)
+    assert np.abs(fx).max() > 0.01 * scale and (np.diff(rows) >= 0).all()
+
+
+def test_history_follows_its_pair_when_the_newton_blocks_move():
+    # one more element shifts every block boundary: pairs change rows, their springs and flags go with them
+    x, y, r, wall = packed_bed(2000)
+    n = x.size
+    nb, nbn, xs, flags = built(x, y, r, wall)
+    rows = np.repeat(np.arange(n), nbn)
+    cols = nb[nb >= 0]
+    key = np.minimum(rows, cols) * n + np.maximum(rows, cols)
+    xs[nb >= 0] = 1e-9 * key  # each pair's own value
+    flags[nb >= 0] = np.where(key % 2 == 0, kernels.FLAG_COHESION, kernels.FLAG_BOND)
+    x2, y2, r2, wall2 = np.append(x, -50.0), np.append(y, -50.0), np.append(r, 0.5), np.append(wall, False)
+    K = nb.shape[1]
+    grow = lambda a, v: np.concatenate([a, np.full((1,) + a.shape[1:], v, a.dtype)])  # noqa: E731
+    old = (grow(nb, -1), grow(nbn, 0), grow(xs, 0.0), grow(flags, 0))
+    new = (np.full((n + 1, K), -1, np.int32), np.zeros(n + 1, np.int32), np.zeros((n + 1, K)),
+           np.zeros((n + 1, K), np.int8))
+    kernels.build_neighbours(x2, y2, r2, np.ones(n + 1, bool), wall2, 0.05, *new, *old)
+    assert kernels.newton_block_size(n + 1) != kernels.newton_block_size(n)
+    nb2, nbn2, xs2, flags2 = new
+    rows2 = np.repeat(np.arange(n + 1), nbn2)
+    cols2 = nb2[nb2 >= 0]
+    key2 = np.minimum(rows2, cols2) * n + np.maximum(rows2, cols2)
+    assert set(key2.tolist()) == set(key.tolist()) and not np.array_equal(rows2, rows)  # same pairs, moved rows
+    np.testing.assert_array_equal(xs2[nb2 >= 0], 1e-9 * key2)
+    np.testing.assert_array_equal(flags2[nb2 >= 0], np.where(key2 % 2 == 0, kernels.FLAG_COHESION, kernels.FLAG_BOND))
+
+
+def test_a_full_list_is_found_listed_twice():
+    x, y, r, wall = packed_bed()
+    nb, nbn, xs, flags = built(x, y, r, wall)
+    assert not kernels.listed_twice(nb, nbn, wall)
+    i, s = np.nonzero(nb >= 0)
+    j = nb[i, s]
+    inside = (~wall[j]) & (j // kernels.newton_block_size(x.size) == i // kernels.newton_block_size(x.size))
+    k = np.flatnonzero(inside)[0]
+    full = nb.copy()
+    full[j[k], nbn[j[k]]] = i[k]  # the pair's second slot, in the higher element's row
+    more = nbn.copy()
+    more[j[k]] += 1
+    assert kernels.listed_twice(full, more, wall)
