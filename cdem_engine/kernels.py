@@ -145,19 +145,19 @@ def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old
                 continue
             cx = min(max(int((x[i] - x0) / cell), 0), nx - 1)
             cy = min(max(int((y[i] - y0) / cell), 0), ny - 1)
-            block = i // own
+            first = (i // own) * own  # the first element of i's Newton block
             count = 0
             for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
                     c = gy * nx + gx
                     for k in range(start[c], start[c + 1]):
                         j = order[k]
-                        if j == i or (j < i and not wall[j] and j // own == block):
-                            continue  # itself, or a pair that j's row holds
                         dx = x[j] - x[i]
                         dy = y[j] - y[i]
                         reach = radius[i] + radius[j] + margin
-                        if dx * dx + dy * dy < reach * reach:
+                        # near, and neither itself nor a pair that j's row holds (tested on the near
+                        # ones only: whether j < i follows no pattern a branch predictor can learn)
+                        if dx * dx + dy * dy < reach * reach and j != i and not (first <= j < i and not wall[j]):
                             if count < K:
                                 nb[i, count] = j
                                 xs[i, count] = 0.0

@@ -344,3 +344,42 @@ def test_a_full_list_is_found_listed_twice():
     more = nbn.copy()
     more[j[k]] += 1
     assert kernels.listed_twice(full, more, wall)
+
+
+def test_the_owner_of_a_pair_gives_both_elements_what_each_would_compute():
+    # the same moving bed (relative velocities, springs, cohesion, layers with flexural slip, walls) in
+    # two numberings: the pairs fall into other rows and blocks, and every force, stress, spring and
+    # flag comes out the same as the element's own sum would give it
+    x, y, r, wall = packed_bed(1500, seed=5)
+    n = x.size
+    rng = np.random.default_rng(7)
+    vx, vy = rng.normal(0, 1.0, n), rng.normal(0, 1.0, n)
+    vx[wall] = vy[wall] = 0.0
+    layer = (y // 7).astype(np.int64)
+    perm = rng.permutation(n)
+    out = []
+    for order in (np.arange(n), perm):
+        nb, nbn, xs, flags = built(x[order], y[order], r[order], wall[order])
+        s = pair(c0=3e7, mu=0.5, first_slip=False, flexural=True)
+        s.update(x=x[order], y=y[order], vx=vx[order], vy=vy[order], radius=r[order], active=np.ones(n, bool),
+                 wall=wall[order], group=np.where(wall[order], 0, -1).astype(np.int32), mu_scale=np.ones(n),
+                 strength_scale=np.ones(n), layer=layer[order], nb=nb, nbn=nbn, xs=xs, flags=flags,
+                 fx=np.zeros(n), fy=np.zeros(n), sxx=np.zeros(n), syy=np.zeros(n), sxy=np.zeros(n))
+        s["flags"][nb >= 0] = kernels.FLAG_COHESION
+        for _ in range(3):  # springs build up and some contacts slip
+            forces(s, dt=2e-3, stress=True)
+        back = np.argsort(order)
+        pairs = {}
+        for i, k in zip(*np.nonzero(nb >= 0)):
+            a, b = order[i], order[nb[i, k]]
+            pairs[(min(a, b), max(a, b))] = (xs[i, k], flags[i, k])
+        out.append(([s[k][back] for k in ("fx", "fy", "sxx", "syy", "sxy")], pairs))
+    (f0, p0), (f1, p1) = out
+    scale = np.abs(f0[0]).max()
+    assert scale > 0.0
+    for a, b in zip(f0, f1):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(a).max())
+    assert p0.keys() == p1.keys()
+    assert all(p0[k][1] == p1[k][1] and abs(p0[k][0] - p1[k][0]) <= 1e-12 for k in p0)
+    apart = sum(1 for v in p0.values() if v[1] == 0)  # listed within the skin but not touching: reset
+    assert 0 < apart < len(p0) and any(v[0] != 0.0 for v in p0.values())
