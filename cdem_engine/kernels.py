@@ -46,7 +46,7 @@ full list). The contact kernel takes each element's row in two passes. The first
 that depends on the pair, finds the engaged pairs (a settled bed lists ~5 pairs per element of
 which ~3 touch, in no order a branch predictor can learn: a mispredicted "touching?" branch cost
 more than the whole first pass) and resets the lost ones by bit masks; the second applies the law
-to the engaged pairs only, in slot order, so every sum is the one the plain loop makes.
+to the engaged pairs only, in slot order, so a row's sum is the one the plain loop over it makes.
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ def newton_block_size(n):
 def listed_twice(nb, nbn, wall) -> bool:
     """Whether a list holds a pair inside a Newton block in the higher element's row too (an old full list)."""
     n, K = nb.shape
-    i = np.repeat(np.arange(n), K).reshape(n, K)
+    i = np.arange(n)[:, None]
     j = np.where(np.arange(K)[None, :] < nbn[:, None], nb, n)
     size = newton_block_size(n)
     inside = (j < i) & (j // size == i // size)

@@ -5,7 +5,7 @@ One step (velocity Verlet, :func:`cdem_engine.kernels.run_steps`)::
     v += (F/m + g) dt/2, damped implicitly by ν      (half kick; walls take their group velocity)
     x += v dt                                          (drift)
     if some element moved more than skin/2 since the last neighbour build: rebuild the Verlet list
-    F = contact forces (+ external forces)           (per element, full neighbour list)
+    F = contact forces (+ external forces)           (per element; a pair inside a Newton block once)
     v += (F/m + g) dt/2, damped                       (half kick; one pass with the next step's first)
 
 The run::

@@ -240,12 +240,14 @@ def packed_bed(n=2000, seed=3):
     return x, y, r, wall
 
 
+def empty_lists(n, K=16):
+    """(nb, nbn, xs, flags) with nothing listed."""
+    return np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8)
+
+
 def built(x, y, r, wall, K=16):
-    n = x.size
-    active = np.ones(n, bool)
-    c = (np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8))
-    old = (np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8))
-    assert kernels.build_neighbours(x, y, r, active, wall, 0.05, *c, *old) <= K
+    c = empty_lists(x.size, K)
+    assert kernels.build_neighbours(x, y, r, np.ones(x.size, bool), wall, 0.05, *c, *empty_lists(x.size, K)) <= K
     return c
 
 
@@ -318,8 +320,7 @@ def test_history_follows_its_pair_when_the_newton_blocks_move():
     K = nb.shape[1]
     grow = lambda a, v: np.concatenate([a, np.full((1,) + a.shape[1:], v, a.dtype)])  # noqa: E731
     old = (grow(nb, -1), grow(nbn, 0), grow(xs, 0.0), grow(flags, 0))
-    new = (np.full((n + 1, K), -1, np.int32), np.zeros(n + 1, np.int32), np.zeros((n + 1, K)),
-           np.zeros((n + 1, K), np.int8))
+    new = empty_lists(n + 1, K)
     kernels.build_neighbours(x2, y2, r2, np.ones(n + 1, bool), wall2, 0.05, *new, *old)
     assert kernels.newton_block_size(n + 1) != kernels.newton_block_size(n)
     nb2, nbn2, xs2, flags2 = new
@@ -337,7 +338,8 @@ def test_a_full_list_is_found_listed_twice():
     assert not kernels.listed_twice(nb, nbn, wall)
     i, s = np.nonzero(nb >= 0)
     j = nb[i, s]
-    inside = (~wall[j]) & (j // kernels.newton_block_size(x.size) == i // kernels.newton_block_size(x.size))
+    size = kernels.newton_block_size(x.size)
+    inside = (~wall[j]) & (j // size == i // size)
     k = np.flatnonzero(inside)[0]
     full = nb.copy()
     full[j[k], nbn[j[k]]] = i[k]  # the pair's second slot, in the higher element's row
