@@ -91,6 +91,7 @@ class Watcher:
         self._wake = threading.Event()
         self._stop = threading.Event()
         self.run = None
+        self._preview = None
 
     # -- deciding what is complete -------------------------------------------------------------
     def complete_frames(self, frames: list[FrameInfo]) -> list[FrameInfo]:
@@ -150,10 +151,12 @@ class Watcher:
             if self.on_import is not None:
                 self.on_import(item)
         if out and self.png:
-            from cdem_post.render.figure import render_png
+            if self._preview is None:
+                from cdem_post.render.figure import Preview
 
+                self._preview = Preview(self.color)  # one figure for every frame, a fast zlib level
             tmp = self.png + ".part.png"
-            render_png(res.run, tmp, len(ready) - 1, self.color, compress_level=1)  # a live preview: fast to write
+            self._preview.write(res.run, tmp, len(ready) - 1)
             os.replace(tmp, self.png)
         return out
 

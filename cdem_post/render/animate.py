@@ -10,7 +10,7 @@ from tqdm import tqdm
 
 from cdem_post.errors import CdemInputError
 from cdem_post.render import elements as el
-from cdem_post.render.figure import LABELS, draw_increment, figure_size, quantity
+from cdem_post.render.figure import LABELS, draw_increment, figure_size, fixed_axes, quantity
 from cdem_post.run import Run
 
 
@@ -53,11 +53,10 @@ def animate(run: Run, path, color: str = "layer", reference="total", odd_only: b
     last = run[frames[-1]]
     for i in tqdm(frames, desc="animate", unit="frame", disable=not show, leave=False):
         fig = Figure(figsize=size)
-        ax = fig.add_axes((0.07, 0.08, 0.78 if norm is not None else 0.9, 0.86))
+        ax, cax = fixed_axes(fig, colorbar=norm is not None)
         scene = draw_increment(ax, run, i, color, reference, norm=norm, **draw_kw)
         el.frame_limits(ax, last, pad_m=0.0)
         if scene.colorbar_mappable is not None:
-            cax = fig.add_axes((0.88, 0.15, 0.025, 0.7))
             fig.colorbar(scene.colorbar_mappable, cax=cax, label=LABELS.get(color, color))
         fig.set_dpi(dpi)
         images.append(_rgb(fig))

@@ -119,21 +119,82 @@ def figure_size(run: Run, index: int, width_in: float = 10.0) -> tuple[float, fl
     return width_in, max(2.5, min(width_in * h / w * 1.15 + 0.8, 12.0))
 
 
+def fixed_axes(fig, colorbar: bool = False):
+    """(ax, cax): axes at margins fixed in inches (room for tick labels, axis labels and, with
+    ``colorbar``, a labelled colour bar at the right; cax None without), so drawing needs no
+    layout pass. Live previews and animation frames use it; :func:`render_png` by default lays
+    out with matplotlib's constrained layout instead."""
+    w, h = fig.get_size_inches()
+    left, bottom, top = 0.85, 0.55, 0.15
+    right = 1.3 if colorbar else 0.2
+    ax = fig.add_axes((left / w, bottom / h, max(1 - (left + right) / w, 0.1), max(1 - (bottom + top) / h, 0.1)))
+    cax = fig.add_axes((1 - 1.05 / w, 0.15, 0.12 / w, 0.7)) if colorbar else None
+    return ax, cax
+
+
+def _savefig(fig, path, dpi: int, compress_level: int) -> None:
+    png = str(path).lower().endswith(".png")  # other formats (PDF, SVG, JPEG) by matplotlib's own defaults
+    fig.savefig(path, dpi=dpi, **({"pil_kwargs": {"compress_level": int(compress_level)}} if png else {}))
+
+
+class Preview:
+    """A live preview: one figure with :func:`fixed_axes`, kept from frame to frame.
+
+    Each :meth:`write` replaces the elements, overlays, counter and colour bar of the previous
+    frame and saves the figure, so a frame pays for no layout pass and no new figure, axes or
+    ticks; the picture is the one a fresh figure would give. A new figure is made when the model's
+    :func:`figure_size` height moves by more than ``resize`` (a fraction) from the kept one.
+    """
+
+    def __init__(self, color: str = "layer", reference="total", dpi: int = 120, compress_level: int = 1,
+                 resize: float = 0.05, **draw_kw):
+        self.color, self.reference, self.dpi, self.compress_level = color, reference, dpi, compress_level
+        self.resize, self.draw_kw = resize, draw_kw
+        self._fig = self._size = self._scene = None
+
+    def write(self, run: Run, path, current=-1) -> str:
+        """Draw increment ``current`` of ``run`` and save it to ``path``; returns the path."""
+        from matplotlib.figure import Figure
+
+        i = resolve_index(run, current)
+        size = figure_size(run, i)
+        if self._fig is None or abs(size[1] - self._size[1]) > self.resize * self._size[1]:
+            self._fig, self._size, self._scene = Figure(figsize=size), size, None
+            self._ax, self._cax = fixed_axes(self._fig, colorbar=self.color != "layer")
+        elif self._scene is not None:
+            old = self._scene
+            for artist in (old.elements, old.counter, *old.overlays):
+                if artist is not None:
+                    artist.remove()
+            if self._cax is not None:
+                self._cax.clear()
+        self._scene = draw_increment(self._ax, run, i, self.color, self.reference, **self.draw_kw)
+        if self._scene.colorbar_mappable is not None:
+            self._fig.colorbar(self._scene.colorbar_mappable, cax=self._cax, label=LABELS.get(self.color, self.color))
+        _savefig(self._fig, path, self.dpi, self.compress_level)
+        return str(path)
+
+
 def render_png(run: Run, path, current=-1, color: str = "layer", reference="total", dpi: int = 120,
-               compress_level: int = 6, **kw) -> str:
+               compress_level: int = 6, layout: str = "constrained", **kw) -> str:
     """Render one increment to a PNG (Agg, no window); returns the path.
 
     ``compress_level``: zlib level of the PNG, 0-9 (6, PIL's default; live previews use 1: about
     four times faster to write, a somewhat larger file).
+    ``layout``: "constrained" (matplotlib's constrained layout: tight margins for any labels) or
+    "fixed" (:func:`fixed_axes`, as a :class:`Preview` draws it: no layout pass, about twice as fast).
     """
     from matplotlib.figure import Figure
 
+    if layout not in ("constrained", "fixed"):
+        raise CdemInputError(f"layout {layout!r}: expected 'constrained' or 'fixed'")
+    if layout == "fixed":
+        return Preview(color, reference, dpi, compress_level, **kw).write(run, path, current)
     i = resolve_index(run, current)
     fig = Figure(figsize=figure_size(run, i), layout="constrained")
     ax = fig.add_subplot()
     scene = draw_increment(ax, run, i, color, reference, **kw)
     if scene.colorbar_mappable is not None:
         fig.colorbar(scene.colorbar_mappable, ax=ax, label=LABELS.get(color, color), shrink=0.8)
-    png = str(path).lower().endswith(".png")  # other formats (PDF, SVG, JPEG) by matplotlib's own defaults
-    fig.savefig(path, dpi=dpi, **({"pil_kwargs": {"compress_level": int(compress_level)}} if png else {}))
+    _savefig(fig, path, dpi, compress_level)
     return str(path)

@@ -16,58 +16,69 @@ import math
 import numpy as np
 from matplotlib.artist import Artist, allow_rasterization
 from matplotlib.collections import EllipseCollection
-from numba import njit
+from numba import get_num_threads, njit, prange
 
 __all__ = ["TrueSizeDisks", "paint_disks"]
 
 
-@njit(cache=True)
-def paint_disks(height, width, px, py, rx, ry, rgba):
+@njit(cache=True, parallel=True)
+def paint_disks(height, width, px, py, rx, ry, rgba, nbands=4):
     """RGBA uint8 image (rows top down) of ellipses centred at pixel (px, py), semi-axes rx, ry (px).
 
     ``py`` counts from the image's top. A pixel's coverage is the signed distance of its centre to
     the rim, clipped to [0, 1], so a disk of radius R covers π R² pixels; disks are composited over
     one another in order (source over), the result returned with straight (not premultiplied) alpha.
+    Threads paint ``nbands`` bands of rows, each band every disk that reaches it in drawing order, so
+    every pixel is composited in the same order whatever the number of threads or bands.
     """
-    acc = np.zeros((height, width, 4), np.float32)  # premultiplied colour, alpha
-    for k in range(px.size):
-        a0 = rgba[k, 3]
-        ax_ = rx[k]
-        ay_ = ry[k]
-        if a0 <= 0.0 or ax_ <= 0.0 or ay_ <= 0.0:
-            continue
-        cx = px[k]
-        cy = py[k]
-        i0 = max(int(math.floor(cy - ay_ - 1.0)), 0)
-        i1 = min(int(math.ceil(cy + ay_ + 1.0)), height)
-        j0 = max(int(math.floor(cx - ax_ - 1.0)), 0)
-        j1 = min(int(math.ceil(cx + ax_ + 1.0)), width)
-        if i0 >= i1 or j0 >= j1:
-            continue
-        rmin = min(ax_, ay_)
-        r, g, b = rgba[k, 0], rgba[k, 1], rgba[k, 2]
-        for i in range(i0, i1):
-            dy = (i + 0.5 - cy) / ay_
-            for j in range(j0, j1):
-                dx = (j + 0.5 - cx) / ax_
-                cov = (1.0 - math.sqrt(dx * dx + dy * dy)) * rmin + 0.5
-                if cov <= 0.0:
-                    continue
-                a = a0 * min(cov, 1.0)
-                keep = 1.0 - a
-                acc[i, j, 0] = r * a + acc[i, j, 0] * keep
-                acc[i, j, 1] = g * a + acc[i, j, 1] * keep
-                acc[i, j, 2] = b * a + acc[i, j, 2] * keep
-                acc[i, j, 3] = a + acc[i, j, 3] * keep
     out = np.zeros((height, width, 4), np.uint8)
-    for i in range(height):
-        for j in range(width):
-            a = acc[i, j, 3]
-            if a <= 0.0:
+    nbands = max(min(height, nbands), 1)
+    rows = (height + nbands - 1) // nbands
+    for b in prange(nbands):
+        r0 = b * rows
+        r1 = min(r0 + rows, height)
+        if r0 >= r1:
+            continue
+        acc = np.zeros((r1 - r0, width, 4), np.float32)  # premultiplied colour, alpha
+        for k in range(px.size):
+            a0 = rgba[k, 3]
+            ax_ = rx[k]
+            ay_ = ry[k]
+            if a0 <= 0.0 or ax_ <= 0.0 or ay_ <= 0.0:
                 continue
-            for c in range(3):
-                out[i, j, c] = np.uint8(min(acc[i, j, c] / a, 1.0) * 255.0 + 0.5)
-            out[i, j, 3] = np.uint8(min(a, 1.0) * 255.0 + 0.5)
+            cx = px[k]
+            cy = py[k]
+            i0 = max(int(math.floor(cy - ay_ - 1.0)), r0)
+            i1 = min(int(math.ceil(cy + ay_ + 1.0)), r1)
+            j0 = max(int(math.floor(cx - ax_ - 1.0)), 0)
+            j1 = min(int(math.ceil(cx + ax_ + 1.0)), width)
+            if i0 >= i1 or j0 >= j1:
+                continue
+            rmin = min(ax_, ay_)
+            r, g, bl = rgba[k, 0], rgba[k, 1], rgba[k, 2]
+            for i in range(i0, i1):
+                dy = (i + 0.5 - cy) / ay_
+                ia = i - r0
+                for j in range(j0, j1):
+                    dx = (j + 0.5 - cx) / ax_
+                    cov = (1.0 - math.sqrt(dx * dx + dy * dy)) * rmin + 0.5
+                    if cov <= 0.0:
+                        continue
+                    a = a0 * min(cov, 1.0)
+                    keep = 1.0 - a
+                    acc[ia, j, 0] = r * a + acc[ia, j, 0] * keep
+                    acc[ia, j, 1] = g * a + acc[ia, j, 1] * keep
+                    acc[ia, j, 2] = bl * a + acc[ia, j, 2] * keep
+                    acc[ia, j, 3] = a + acc[ia, j, 3] * keep
+        for ia in range(r1 - r0):
+            i = r0 + ia
+            for j in range(width):
+                a = acc[ia, j, 3]
+                if a <= 0.0:
+                    continue
+                for c in range(3):
+                    out[i, j, c] = np.uint8(min(acc[ia, j, c] / a, 1.0) * 255.0 + 0.5)
+                out[i, j, 3] = np.uint8(min(a, 1.0) * 255.0 + 0.5)
     return out
 
 
@@ -112,7 +123,7 @@ class TrueSizeDisks(Artist):
         o = trans.transform(np.array([[0.0, 0.0], [1.0, 1.0]]))
         sx, sy = abs(o[1, 0] - o[0, 0]), abs(o[1, 1] - o[0, 1])
         img = paint_disks(height, width, pts[:, 0] - x0, (y0 + height) - pts[:, 1], self.radius * sx,
-                          self.radius * sy, self.facecolors)
+                          self.radius * sy, self.facecolors, 2 * get_num_threads())
         return img, x0, y0
 
     @allow_rasterization

@@ -158,6 +158,66 @@ def test_raster_disks_match_the_vector_collection_pixel_for_pixel():
     assert np.abs(painted[int(ax_px - py), int(px)] - np.array(el.RED[:3]) * 255).sum() < 10
 
 
+def test_painting_in_bands_gives_the_same_image_for_any_band_and_thread_count():
+    """Translucent disks overlapping across band edges: every band count (1 = one serial pass) and
+    thread count paints the same bytes, and a lone opaque disk still covers pi R^2 pixels."""
+    import numba
+
+    from cdem_post.render.raster import paint_disks
+
+    rng = np.random.default_rng(5)
+    n, h, w = 400, 37, 90
+    px, py = rng.uniform(-4, w + 4, n), rng.uniform(-4, h + 4, n)
+    rx = rng.uniform(0.4, 7.0, n)
+    ry = rx * rng.uniform(0.7, 1.3, n)
+    rgba = rng.uniform(0, 1, (n, 4)).astype(np.float32)
+    one = paint_disks(h, w, px, py, rx, ry, rgba, 1)
+    threads = numba.get_num_threads()
+    try:
+        for t in {1, min(2, numba.config.NUMBA_NUM_THREADS)}:
+            numba.set_num_threads(t)
+            for bands in (2, 3, 16, h, 500):
+                np.testing.assert_array_equal(paint_disks(h, w, px, py, rx, ry, rgba, bands), one)
+    finally:
+        numba.set_num_threads(threads)
+    lone = paint_disks(60, 60, np.array([30.0]), np.array([29.5]), np.array([12.0]), np.array([12.0]),
+                       np.array([[1, 0, 0, 1]], np.float32), 7)
+    assert lone[..., 3].sum() / 255.0 == pytest.approx(np.pi * 12.0 ** 2, rel=0.01)
+
+
+def test_fixed_layout_keeps_labels_and_colour_bar_inside_the_figure(tmp_path):
+    """The live preview's fixed margins (no layout pass): tick labels, axis labels and the colour bar
+    with its label lie inside the figure and do not overlap, for a wide and a tall model."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from cdem_post.render.figure import LABELS, figure_size, fixed_axes
+
+    wide = grid_run(n=40)
+    gx, gy = np.meshgrid(np.arange(6) * 100.0, np.arange(30) * 100.0)
+    tall = cdem_post.from_arrays([dict(x=gx.ravel(), y=gy.ravel(), radius=np.full(gx.size, 45.0),
+                                       layer=np.ones(gx.size, int))])
+    for run in (wide, tall):
+        fig = Figure(figsize=figure_size(run, -1), dpi=100)
+        canvas = FigureCanvasAgg(fig)
+        ax, cax = fixed_axes(fig, colorbar=True)
+        scene = draw_increment(ax, run, -1, "displacement")
+        fig.colorbar(scene.colorbar_mappable, cax=cax, label=LABELS["displacement"])
+        canvas.draw()
+        r = canvas.get_renderer()
+        box, cbox, page = ax.get_tightbbox(r), cax.get_tightbbox(r), fig.bbox
+        for b in (box, cbox):
+            assert page.x0 <= b.x0 and b.x1 <= page.x1 and page.y0 <= b.y0 and b.y1 <= page.y1
+        assert box.x1 < cbox.x0
+    out = render_png(wide, tmp_path / "f.png", -1, "uplift", dpi=50, layout="fixed")
+    from PIL import Image
+
+    w_in, h_in = figure_size(wide, -1)
+    shape = np.asarray(Image.open(out)).shape[:2]
+    assert abs(shape[0] - h_in * 50) < 1 and abs(shape[1] - w_in * 50) < 1
+    with pytest.raises(cdem_post.CdemInputError, match="layout"):
+        render_png(wide, tmp_path / "g.png", layout="tight")
+
+
 def test_vector_outputs_stay_vector(tmp_path):
     run = grid_run()
     fig = Figure(figsize=(4, 3))

@@ -103,6 +103,44 @@ def test_watch_a_bad_writer(tmp_path):
     store_matches_files(folder)
 
 
+@pytest.mark.parametrize("color", ["layer", "displacement"])
+def test_watcher_keeps_a_png_of_the_newest_increment(tmp_path, color):
+    """The preview of the newest increment, drawn on the figure kept from the previous frame, is the
+    picture a fresh figure gives; no partial file is left."""
+    from PIL import Image
+
+    from cdem_post.render.figure import render_png
+
+    folder = tmp_path / "p"
+    folder.mkdir()
+    png = str(tmp_path / "newest.png")
+    w = Watcher(str(folder), png=png, color=color)
+    cols = make_elements(200, seed=2)
+
+    def write(k, stretch=1.0):  # moved, the model's size unchanged (stretched: taller)
+        moved = {**cols, "x": cols["x"] + 70.0 * k, "y": cols["y"] * stretch + 100.0 * k}
+        writers.write_increment(folder, k, k, float(k), 500.0 * k, moved)
+
+    write(0)
+    write(1)
+    assert [item.number for item in w.scan()] == [0, 1]
+    first = np.asarray(Image.open(png))
+    write(2)
+    assert [item.number for item in w.scan()] == [2]
+    assert set(os.listdir(tmp_path)) == {"p", "newest.png"}
+    run = cdem_post.open(folder, use_store=False)
+    shown = np.asarray(Image.open(png))
+    for k in (1, 2):
+        render_png(run, tmp_path / f"r{k}.png", k, color, compress_level=1, layout="fixed")
+    assert np.array_equal(first, np.asarray(Image.open(tmp_path / "r1.png")))
+    assert np.array_equal(shown, np.asarray(Image.open(tmp_path / "r2.png")))  # the kept figure, as if fresh
+    assert not np.array_equal(shown, first)
+    assert w.scan() == [] and np.array_equal(np.asarray(Image.open(png)), shown)  # nothing new: unchanged
+    write(3, stretch=1.5)  # a taller model gets a taller figure
+    assert [item.number for item in w.scan()] == [3]
+    assert np.asarray(Image.open(png)).shape[0] > 1.2 * shown.shape[0]
+
+
 def test_viewer_widgets(tmp_path):
     from cdem_post.view import Viewer
 
