@@ -77,8 +77,10 @@ def _axis_deg(a):
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
-def _finite_strain(a, b, c, d, eulerian, out, i):
-    """Write the strain quantities of gradient [[a, b], [c, d]] into out[:18, i]."""
+def _finite_strain(a, b, c, d, eulerian, out, i, rot_x):
+    """Write the strain quantities of gradient [[a, b], [c, d]] into out[:18, i], the two angles as
+    the arguments of their arctangents (out[11], out[12]: the axes; out[16], rot_x[i]: the rotation),
+    which :func:`_angles` turns into degrees after the kernel."""
     sign = -1.0 if eulerian else 1.0
     exx = a + sign * 0.5 * (a * a + c * c)
     eyy = d + sign * 0.5 * (b * b + d * d)
@@ -87,7 +89,6 @@ def _finite_strain(a, b, c, d, eulerian, out, i):
     rad = np.sqrt(0.25 * (exx - eyy) ** 2 + exy * exy)
     l1 = mean + rad
     l2 = mean - rad
-    theta = np.degrees(0.5 * np.arctan2(2.0 * exy, exx - eyy))
     if eulerian:
         s1 = 1.0 / np.sqrt(1.0 - 2.0 * l1) - 1.0
         s2 = 1.0 / np.sqrt(1.0 - 2.0 * l2) - 1.0
@@ -103,7 +104,6 @@ def _finite_strain(a, b, c, d, eulerian, out, i):
     t2 = 1.0 + s2
     tmax = max(t1, 1.0)
     tmin = min(t2, 1.0)
-    angle1 = _axis_deg(theta)
     out[0, i] = a
     out[1, i] = b
     out[2, i] = c
@@ -115,12 +115,13 @@ def _finite_strain(a, b, c, d, eulerian, out, i):
     out[8, i] = l2
     out[9, i] = s1
     out[10, i] = s2
-    out[11, i] = angle1
-    out[12, i] = _axis_deg(angle1 + 90.0)
+    out[11, i] = 2.0 * exy
+    out[12, i] = exx - eyy
     out[13, i] = (1.0 + s1) * (1.0 + s2) - 1.0
     out[14, i] = (tmax * tmax - tmin * tmin) / (2.0 * tmax * tmin)
     out[15, i] = (t1 * t1 - t2 * t2) / (2.0 * t1 * t2)
-    out[16, i] = np.degrees(np.arctan2(f21 - f12, f11 + f22))
+    out[16, i] = f21 - f12
+    rot_x[i] = f11 + f22
     out[17, i] = f11 * f22 - f12 * f21
 
 
@@ -156,9 +157,11 @@ def _range_sums(ax, ay, au, av, lo, hi, xi, yi, ui, vi, r2, acc):
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
-def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count, eulerian, out, count, sorted_):
+def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count, eulerian, out, count, sorted_,
+                   rot_x):
     """Fit every element of the cell list and derive its strain into ``out`` (rows: QUANTITIES
-    without ``neighbours``, whose counts go to ``count``, int32).
+    without ``neighbours``, whose counts go to ``count``, int32; the angles as their arctangents'
+    arguments, see :func:`_finite_strain`).
 
     Elements are visited cell by cell (in parallel over rows of cells) with cell-sorted copies of
     the arrays (``sorted_``, (4, len(order)) scratch); the candidates of a cell's 3 x 3 block are
@@ -259,7 +262,27 @@ def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count,
                 cvx = mvx / s - mv * mx
                 cvy = mvy / s - mv * my
                 _finite_strain(cux * ixx + cuy * ixy, cux * ixy + cuy * iyy, cvx * ixx + cvy * ixy,
-                               cvx * ixy + cvy * iyy, eulerian, out, i)
+                               cvx * ixy + cvy * iyy, eulerian, out, i, rot_x)
+
+
+def _angles(out, rot_x):
+    """The s1 and s2 axes and the rotation (degrees) from their arctangents' arguments in ``out``.
+
+    numpy's arctan2 runs in SIMD (about 8 times a numba loop of libm's on 2 threads here) and
+    agrees with libm's to 1 ulp; elements left NaN by the kernel stay NaN."""
+    with np.errstate(invalid="ignore"):  # rot_x is not written for unfitted elements (out[16] NaN)
+        np.arctan2(out[11], out[12], out=out[11])
+        np.arctan2(out[16], rot_x, out=out[16])
+    _angles_in_degrees(out)
+
+
+@njit(cache=True, parallel=True, fastmath=_FAST)
+def _angles_in_degrees(out):
+    for i in prange(out.shape[1]):
+        a1 = _axis_deg(np.degrees(0.5 * out[11, i]))
+        out[11, i] = a1
+        out[12, i] = _axis_deg(a1 + 90.0)
+        out[16, i] = np.degrees(out[16, i])
 
 
 def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
@@ -306,8 +329,12 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
             raise CdemInputError(f"strain cutoff {cutoff} m is tiny for a {span_x:.0f} x {span_y:.0f} m "
                                  "assembly; give the cutoff in metres (2 x the maximum radius)")
         start, order = cell_list(px, py, use, x0, y0, float(cutoff), nx, ny)
+        m = order.size
+        work = scratch(4 * m + n)  # the cell-sorted copies (4, m), then the rotation's arctangent x (n)
+        rot_x = work[4 * m:]
         _strain_kernel(px, py, ux, uy, use, start, order, float(cutoff), nx, ny, int(min_count), frame == "eulerian",
-                       out, count, scratch((4, order.size)))
+                       out, count, work[:4 * m].reshape(4, m), rot_x)
+        _angles(out, rot_x)
     rows = iter(out)
     return {name: count if name == "neighbours" else next(rows) for name in QUANTITIES}
 
