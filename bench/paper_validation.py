@@ -11,7 +11,8 @@ Runs, each once (a finished run folder with the same runtime is reused; --fresh 
 - Fig. 7: the scenarios normal-fault (30 degrees), reverse-fault (50 degrees), caldera, detachment
   (15 x 3 units), and the fold-and-thrust belt (25 x 2.5 units, flexural slip).
 
-For every structural run: the tallest steep scarp and the largest open void of its last increment
+For every structural run: the tallest steep scarp, the largest open void and the elements through a
+lateral wall of its last increment
 (cdem_post.analysis.outline), and pictures (layers; gamma_max total) written to --figures. Prints a
 Markdown table, paper vs ours, and writes it with all figures as JSON to OUT/validation.json.
 
@@ -139,7 +140,7 @@ def calibration(folders: list[str], figures: str, tag: str) -> dict:
 
 def structure(folder: str, figures: str, name: str) -> dict:
     import cdem_post
-    from cdem_post.analysis.outline import scarps, voids
+    from cdem_post.analysis.outline import scarps, through_walls, voids
     from cdem_post.render.figure import render_png
 
     run = cdem_post.open(folder, use_store=False)
@@ -155,6 +156,7 @@ def structure(folder: str, figures: str, name: str) -> dict:
             "max_scarp_m": float(sc["height_m"].max()) if len(sc) else 0.0,
             "max_scarp_dip_deg": float(sc["mean_dip_deg"].iloc[0]) if len(sc) else None,
             "voids": int(len(vo)), "largest_void_diameter_m": float(vo["diameter_m"].max()) if len(vo) else 0.0,
+            "through_walls": int(len(through_walls(run))),
             "pictures": pictures}
 
 
@@ -219,6 +221,7 @@ def main(argv=None) -> int:
             ours = (f"tallest steep scarp {e['max_scarp_m']:.0f} m"
                     + (f" ({e['max_scarp_dip_deg']:.0f}°)" if e["max_scarp_dip_deg"] else "")
                     + f"; {e['voids']} voids, largest {e['largest_void_diameter_m']:.0f} m across"
+                    + f"; {e['through_walls']} elements through a wall"
                     + f"; displacement {e['displacement_m']:.0f} m")
         print(f"| {g} | {e['paper']} | {ours} | {e['free_elements']} + {e['wall_elements']} | {e['wall_s']:.0f} |")
     if "fig4a" in results and "repose" in results:

@@ -124,14 +124,22 @@ class CentralBlock(Boundary):
 
 
 class Detachment(Boundary):
-    """Lateral wall(s) move inwards over a fixed base (the base's friction is the detachment's)."""
+    """Lateral wall(s) move inwards over a fixed base (the base's friction is the detachment's).
+
+    The lateral walls reach down into the base row (their lowest element's centre at the base
+    elements' height; walls do not touch walls): a wall sliding over the base's grooves leaves no
+    pocket at its foot that the smallest elements could be squeezed through under the wedge's
+    load, wherever it stands over the base.
+    """
 
     def build(self, W, H):
         v = self.d.boundary_velocity_m_per_s
         both = self.p.moving_walls == "both"
         self.base("base", -self.rw - W, 2 * W + self.rw)  # long enough for the walls to travel over
-        self.side("left", -self.rw, (v, 0.0) if self.p.moving_walls in ("left", "both") else (0.0, 0.0))
-        self.side("right", W + self.rw, (-v, 0.0) if self.p.moving_walls in ("right", "both") else (0.0, 0.0))
+        foot = -self.rw
+        self.side("left", -self.rw, (v, 0.0) if self.p.moving_walls in ("left", "both") else (0.0, 0.0), bottom=foot)
+        self.side("right", W + self.rw, (-v, 0.0) if self.p.moving_walls in ("right", "both") else (0.0, 0.0),
+                  bottom=foot)
         self._rate = 2 * v if both else v
 
     def displacement_rate(self) -> float:

@@ -1,4 +1,5 @@
-"""Checks of a model's shape that no rock could form: tall steep scarps and open voids.
+"""Checks of a model's shape that no rock could form: tall steep scarps, open voids, and elements
+that got through a lateral wall.
 
 A material of bulk cohesion C and friction angle φ stands in a vertical cliff only up to the
 critical height ``Hc = 4 C / (ρ g) · tan(45° + φ/2)`` (Terzaghi); an assembly whose hanging wall
@@ -13,7 +14,10 @@ tears away from its footwall leaves an open void inside the model. Both are read
   cells more than one smallest radius inside the top, bottom, left and right envelopes (exact
   outlines, :func:`~cdem_post.shared.geometry.envelope` with no bridging, x and y swapped for the sides) that connect (8-neighbour) into a
   region larger than one maximum element's area are a void (pores between touching disks are
-  smaller). Each void's area (m²) and its equivalent diameter ``2 sqrt(A/π)`` (m).
+  smaller). Each void's area (m²) and its equivalent diameter ``2 sqrt(A/π)`` (m);
+- **through walls**: free elements beyond the outermost lateral walls (the leftmost and rightmost
+  vertical columns of wall elements), at the heights the column spans: an element squeezed
+  through or under a wall, which no rock does.
 """
 
 from __future__ import annotations
@@ -143,3 +147,43 @@ def voids(run: Run, current=-1) -> pd.DataFrame:
                      "diameter_m": 2 * float(np.sqrt(area / np.pi))})
     df = pd.DataFrame(rows, columns=["x_m", "y_m", "area_m2", "diameter_m"])
     return df.sort_values("area_m2", ascending=False, ignore_index=True)
+
+
+def through_walls(run: Run, current=-1) -> pd.DataFrame:
+    """Free elements of increment ``current`` beyond its outermost lateral walls (module docstring).
+
+    A lateral wall is a vertical column of wall elements: at least 5 of them with one x (within a
+    quarter of the smallest wall radius) spanning 8 radii or more. An element counts when its centre
+    lies left of the leftmost column (right of the rightmost) at a height within the column's span;
+    a column bounds the left side only if it stands left of the free elements' median x (and the
+    right side only right of it), so a run whose other wall was removed is judged on one side.
+
+    Returns
+    -------
+    DataFrame: ``element, x_m, y_m, radius_m, side`` ("left" or "right"); empty when none (or no
+    lateral wall).
+    """
+    inc = run[resolve_index(run, current)]
+    cols = ["element", "x_m", "y_m", "radius_m", "side"]
+    walls = np.flatnonzero(inc.present & inc.is_wall)
+    free = np.flatnonzero(inc.present & ~inc.is_wall)
+    if walls.size < 5 or free.size == 0:
+        return pd.DataFrame(columns=cols)
+    rw = float(inc.radius[walls].min())
+    key = np.round(inc.x[walls] / (0.25 * rw)).astype(np.int64)
+    groups = pd.DataFrame({"key": key, "x": inc.x[walls], "y": inc.y[walls]}).groupby("key")
+    stats = groups.agg(n=("y", "size"), x=("x", "mean"), y0=("y", "min"), y1=("y", "max"))
+    stats = stats[(stats["n"] >= 5) & (stats["y1"] - stats["y0"] >= 8 * rw)]
+    if stats.empty:
+        return pd.DataFrame(columns=cols)
+    x, y = inc.x[free], inc.y[free]
+    middle = float(np.median(x))
+    parts = []
+    for side, col in (("left", stats.loc[stats["x"].idxmin()]), ("right", stats.loc[stats["x"].idxmax()])):
+        if (col["x"] > middle) if side == "left" else (col["x"] < middle):
+            continue  # a single column (the other wall removed) bounds one side only
+        span = (y >= col["y0"] - rw) & (y <= col["y1"] + rw)
+        i = free[span & ((x < col["x"]) if side == "left" else (x > col["x"]))]
+        parts.append(pd.DataFrame({"element": i, "x_m": inc.x[i], "y_m": inc.y[i], "radius_m": inc.radius[i],
+                                   "side": side}, columns=cols))
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=cols)

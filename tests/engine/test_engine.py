@@ -364,6 +364,28 @@ def test_detachment_walls_move_in(tmp_path, walls, rate):
     assert sim.group_mu[sim.group_names.index("base")] == 0.0 and sim.group_mu[sim.group_names.index("left")] == 0.25
 
 
+def test_detachment_walls_leave_no_pocket_at_their_foot():
+    """Wherever a lateral wall stands over the base (one base spacing sampled), every point of its
+    line from the base elements' centres up to its top lies inside a wall element (its own or the
+    base's). An element crossing that line would have its centre inside another element there,
+    so none can be squeezed under the wall through a groove of the base (as one was in the
+    fold-and-thrust belt while the walls stood on the base's top)."""
+    from cdem_engine.boundaries import make_boundary
+
+    p = tiny("boundary=detachment", "moving_walls=both")
+    b = make_boundary(p, derive(p))
+    groups = {g.name: g for g in b.groups}
+    base, rw = groups["base"], b.rw
+    for name in ("left", "right"):
+        wall = groups[name]
+        ys = np.linspace(base.y[0], wall.y.max(), 3000)
+        for shift in np.linspace(0.0, 2 * rw, 21):  # the wall's positions over one base spacing
+            line = wall.x[0] + shift
+            inside = ((wall.x[:, None] + shift - line) ** 2 + (ys - wall.y[:, None]) ** 2 <= rw ** 2).any(axis=0)
+            inside |= ((base.x[:, None] - line) ** 2 + (ys - base.y[:, None]) ** 2 <= rw ** 2).any(axis=0)
+            assert inside.all(), (name, shift, ys[~inside][:3])
+
+
 def test_inversion_reverses_the_fault(tmp_path):
     sim = Simulation(tiny("inversion_at=0.5", "display_interval=1"), tmp_path / "inv")
     sim.run(progress=False)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import cdem_post
-from cdem_post.analysis.outline import critical_height, scarps, voids
+from cdem_post.analysis.outline import critical_height, scarps, through_walls, voids
 from cdem_post.shared.geometry import bulk_area, edge_load, envelope, surface_elements
 
 
@@ -112,3 +112,34 @@ def test_an_enclosed_gap_is_a_void_and_pores_are_not():
     assert len(df) == 1
     assert df["x_m"].iloc[0] == pytest.approx(400, abs=15) and df["y_m"].iloc[0] == pytest.approx(200, abs=15)
     assert 150 < df["diameter_m"].iloc[0] < 220
+
+
+def test_an_element_behind_a_lateral_wall_is_found_and_the_base_is_not_a_wall():
+    """A box (base row, two columns of wall elements) around a pile: nothing is through a wall until
+    one element is moved behind the right wall at its foot; a base row reaching far beyond the
+    walls (a detachment's) is no column."""
+    x, y, r = grid_pile(nx=20, ny=8, r=10.0)
+    bx = np.arange(-30, 80) * 20.0 - 400.0  # the base, 1.6 km beyond each side
+    by = np.full(bx.size, -10.0)
+    lx, rx = np.full(12, -10.0), np.full(12, 410.0)
+    ly = np.arange(12) * 20.0 - 10.0
+    wx, wy = np.r_[bx, lx, rx], np.r_[by, ly, ly]
+
+    def run_of(fx, fy):
+        n, m = fx.size, wx.size
+        return cdem_post.from_arrays([dict(x=np.r_[fx, wx], y=np.r_[fy, wy], radius=np.full(n + m, 10.0),
+                                           layer=np.r_[np.ones(n, int), np.zeros(m, int)])])
+
+    assert through_walls(run_of(x, y)).empty
+    x2 = x.copy()
+    x2[3] = 430.0  # behind the right wall, in its lowest rows
+    df = through_walls(run_of(x2, y))
+    assert df["element"].tolist() == [3] and df["side"].tolist() == ["right"]
+    x2[5] = -60.0
+    assert sorted(through_walls(run_of(x2, y))["side"]) == ["left", "right"]
+    assert through_walls(_run(x, y, r)).empty  # no walls at all
+    keep = np.r_[np.ones(x.size + bx.size + 12, bool), np.zeros(12, bool)]  # the right wall removed
+    one = run_of(x2, y)[0]
+    only_left = cdem_post.from_arrays([dict(x=one.x[keep], y=one.y[keep], radius=one.radius[keep],
+                                            layer=one.layer[keep])])
+    assert through_walls(only_left)["side"].tolist() == ["left"]
