@@ -118,14 +118,15 @@ def quantity_norm(name: str, values) -> tuple[str, mcolors.Normalize]:
 
 
 def draw_vectors(ax, x, y, ux, uy, max_arrows: int = 700, color="k"):
-    """Displacement vectors at up to ``max_arrows`` evenly chosen elements, with a key.
+    """Displacement vectors at up to ``max_arrows`` evenly chosen elements, with a key; returns the
+    artists added (the arrows and their key; none without a finite displacement).
 
     Arrows are scaled so that the 95th percentile of the lengths spans 6 % of the view's width;
     the key gives a round length in metres.
     """
     ok = np.flatnonzero(np.isfinite(ux) & np.isfinite(uy))
     if ok.size == 0:
-        return None
+        return []
     step = max(ok.size // max_arrows, 1)
     k = ok[::step]
     mag = np.hypot(ux[k], uy[k])
@@ -136,8 +137,7 @@ def draw_vectors(ax, x, y, ux, uy, max_arrows: int = 700, color="k"):
                   width=0.0022, zorder=3)
     key = float(10 ** np.floor(np.log10(typical)))
     key = max(m * key for m in (1, 2, 5) if m * key <= typical)
-    ax.quiverkey(q, 0.88, 1.02, key, f"{key:g} m", labelpos="E", coordinates="axes")
-    return q
+    return [q, ax.quiverkey(q, 0.88, 1.02, key, f"{key:g} m", labelpos="E", coordinates="axes")]
 
 
 def draw_axes(ax, x, y, angle_deg, length, color="k", max_axes: int = 3000, linewidth=0.8):

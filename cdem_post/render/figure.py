@@ -85,7 +85,7 @@ def draw_increment(ax, run: Run, current=-1, color: str = "layer", reference="to
     overlays = []
     if vectors:
         d = displacement(run, i, reference)
-        overlays.append(el.draw_vectors(ax, inc.x, inc.y, d["ux_m"].to_numpy(), d["uy_m"].to_numpy()))
+        overlays += el.draw_vectors(ax, inc.x, inc.y, d["ux_m"].to_numpy(), d["uy_m"].to_numpy())
     if extension_axes:
         from cdem_post.analysis import strain
 
@@ -164,8 +164,7 @@ class Preview:
         elif self._scene is not None:
             old = self._scene
             for artist in (old.elements, old.counter, *old.overlays):
-                if artist is not None:
-                    artist.remove()
+                artist.remove()
             if self._cax is not None:
                 self._cax.clear()
         self._scene = draw_increment(self._ax, run, i, self.color, self.reference, **self.draw_kw)

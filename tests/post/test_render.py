@@ -218,6 +218,30 @@ def test_fixed_layout_keeps_labels_and_colour_bar_inside_the_figure(tmp_path):
         render_png(wide, tmp_path / "g.png", layout="tight")
 
 
+def test_a_preview_keeps_nothing_of_the_previous_frame(tmp_path):
+    """A Preview drawing overlays (vectors with their key, strain axes) frame after frame: the axes
+    hold as many artists after the third frame as after the second, and the picture is a fresh one's."""
+    from PIL import Image
+
+    from cdem_post.render.figure import Preview
+
+    base = grid_run(n=16)[1]
+    rng = np.random.default_rng(2)
+    inner = (base.x > base.x.min()) & (base.x < base.x.max())  # the outline's extent stays: one figure size
+    incs = [dict(x=base.x + k * 40.0 + inner * rng.normal(0, 3.0 * k, base.x.size).round(3), y=base.y + 20.0 * k,
+                 radius=base.radius, layer=base.layer) for k in range(4)]
+    run = cdem_post.from_arrays(incs, {"equilibration_increment": 0})
+    kw = dict(vectors=True, extension_axes=True)
+    live = Preview("gamma_max", dpi=50, **kw)
+    counts = []
+    for k in (1, 2, 3):
+        live.write(run, tmp_path / "live.png", k)
+        counts.append(len(live._ax.get_children()))
+    assert counts[0] == counts[1] == counts[2]
+    render_png(run, tmp_path / "fresh.png", 3, "gamma_max", dpi=50, compress_level=1, layout="fixed", **kw)
+    assert np.array_equal(np.asarray(Image.open(tmp_path / "live.png")), np.asarray(Image.open(tmp_path / "fresh.png")))
+
+
 def test_vector_outputs_stay_vector(tmp_path):
     run = grid_run()
     fig = Figure(figsize=(4, 3))
