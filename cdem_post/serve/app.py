@@ -84,8 +84,10 @@ def make_document(doc, registry, backend: str = "webgl") -> None:
     state = {"names": [], "versions": {}, "sources": [], "follow": True, "ranged": False}
 
     def selected_names() -> list[str]:
-        idx = table_src.selected.indices or ([0] if table_src.data["name"] else [])
-        names = [table_src.data["name"][i] for i in idx if i < len(table_src.data["name"])]
+        """The selected runs that have increments; with none selected, the first run that has."""
+        listed = table_src.data["name"]
+        idx = table_src.selected.indices or [i for i, k in enumerate(table_src.data["increments"]) if k > 0][:1]
+        names = [listed[i] for i in idx if i < len(listed)]
         return [n for n in names if registry.run_of(n) is not None and registry.row(n).increments > 0][:MAX_PANELS]
 
     def frames_for(runs):
@@ -199,9 +201,11 @@ def make_document(doc, registry, backend: str = "webgl") -> None:
                      None if r.eta_s is None else int(r.eta_s)) for r in rows)
         if key != state.get("table_key"):
             state["table_key"] = key
-            selected = list(table_src.selected.indices)
+            listed = table_src.data["name"]
+            selected = [listed[i] for i in table_src.selected.indices if i < len(listed)]
             table_src.data = _table_data(rows)
-            table_src.selected.indices = selected
+            # the selection follows its runs by name (rows come and go: a deleted run, an empty folder)
+            table_src.selected.indices = [k for k, r in enumerate(rows) if r.name in selected]
         versions = {r.name: r.version for r in rows}
         changed = any(versions.get(n) != state["versions"].get(n) for n in state["names"])
         state["versions"] = versions

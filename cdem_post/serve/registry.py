@@ -101,8 +101,16 @@ class Registry:
 
     # -- keeping them current -------------------------------------------------------------------
     def update(self) -> None:
-        """One pass: find runs, import what is complete, refresh every row."""
-        for name, folder in self.names_for(self.folders()).items():
+        """One pass: find runs, import what is complete, refresh every row; drop the rows of folders
+        no longer found (a run folder deleted, or an empty folder's error row once runs appear in it)."""
+        current = self.names_for(self.folders())
+        with self._lock:
+            gone = [name for name in self.rows if name not in current]
+            for name in gone:
+                self._watchers.pop(self.rows.pop(name).path, None)
+        if gone:
+            self._notify()
+        for name, folder in current.items():
             row = replace(self.rows[name]) if name in self.rows else RunRow(name=name, path=folder)
             try:
                 self._refresh(row, folder)

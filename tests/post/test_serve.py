@@ -239,6 +239,40 @@ def test_a_bad_folder_is_an_error_row_and_the_server_keeps_going(tmp_path):
         server.close()
 
 
+def test_an_empty_folder_row_gives_way_to_the_runs_that_appear_in_it(tmp_path):
+    """Serving a folder before any run exists in it: its error row goes once a run appears (and comes
+    back when the run is deleted), so the page's first row is a run."""
+    from cdem_post.serve.registry import Registry
+
+    root = tmp_path / "runs"
+    root.mkdir()
+    reg = Registry([str(root)], settle=0.0)
+    reg.update()
+    assert [(r.name, r.status) for r in reg.snapshot()] == [("runs", "error")]
+    shutil.copytree(ROOT / "sample_runs" / "normal-fault", root / "late", ignore=shutil.ignore_patterns(".cdem"))
+    reg.update()
+    assert [(r.name, r.status) for r in reg.snapshot()] == [("late", "complete")]
+    shutil.rmtree(root / "late")
+    reg.update()
+    assert [(r.name, r.status) for r in reg.snapshot()] == [("runs", "error")]
+
+
+def test_a_page_opened_before_a_run_exists_draws_it_when_it_comes(tmp_path, browser):
+    """The engine may create its folder only after the server started (a cold numba cache)."""
+    root = tmp_path / "runs"
+    root.mkdir()
+    server = Server(root)
+    try:
+        page = browser.new_page(viewport={"width": 1500, "height": 1100})
+        page.goto(server.base + "/" + server.query)
+        shutil.copytree(ROOT / "sample_runs" / "normal-fault", root / "late", ignore=shutil.ignore_patterns(".cdem"))
+        last = cdem_post.open(root / "late", use_store=False)[-1]
+        page.wait_for_function(f"() => ({DRAWN})(0) == {int(last.present.sum())}", timeout=30_000)
+        assert [r["name"] for r in server.runs()] == ["late"]
+    finally:
+        server.close()
+
+
 def test_other_hosts_need_the_token(tmp_path):
     root = tmp_path / "runs"
     shutil.copytree(ROOT / "sample_runs" / "normal-fault", root / "nf", ignore=shutil.ignore_patterns(".cdem"))
