@@ -27,8 +27,8 @@ from scipy.spatial import cKDTree
 from cdem_engine.setup import DAMPING_PER_RADIUS, KN_PER_RADIUS, RADIUS_FRACTIONS
 from cdem_engine.writers import atomic_write
 from cdem_post.errors import CdemInputError
+from cdem_post.shared.model import PREGROWTH_LAYERS
 
-PREGROWTH_LAYERS = 24
 #: bump when the packing procedure changes, so cached assemblies of an older procedure are not reused
 PACKING_VERSION = 2
 

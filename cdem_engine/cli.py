@@ -17,6 +17,7 @@ EPILOG = """examples:
   cdem-engine run nf.txt --out runs/nf --resume           # continue a killed or stopped run from its checkpoint
   cdem-engine stop runs/nf                                # ask the run writing runs/nf to stop (any machine)
   cdem-engine synthetic runs/synthetic-nf                 # a kinematic (non-DEM) run of known deformation
+  cdem-engine synthetic runs/graben --kind graben --zone 0 # two sharp faults dipping towards each other
   cdem-engine sweep study.toml --out runs/study --workers 2          # a parameter sweep on Dask
   cdem-engine sweep study.toml --out runs/study --scheduler tcp://head:8786 --threads-per-run 4
   cdem-engine sweep material.txt --preset biaxial-calibration --with-repose --out runs/cal
@@ -25,7 +26,7 @@ EPILOG = """examples:
 
 def build_parser() -> argparse.ArgumentParser:
     from cdem_engine.setup import SCENARIOS
-    from cdem_engine.synthetic import SyntheticNormalFault
+    from cdem_engine.synthetic import FAULT_KINDS, SyntheticFault
 
     ap = argparse.ArgumentParser(prog="cdem-engine", description="Run 2-D DEM models of tectonic structures "
                                  "(the method of cdem/cdem2D) and write run folders (docs/FORMAT.md).",
@@ -81,17 +82,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep)
 
-    d = SyntheticNormalFault()
-    p = parser("synthetic", "write a kinematic (non-DEM) normal-fault run of known deformation",
-               "Write a run folder whose elements are moved by a prescribed normal-fault displacement field "
-               "(no DEM physics): a known deformation for testing and demonstrating post-processing. Lengths "
-               "in metres, angles in degrees.")
+    d = SyntheticFault()
+    p = parser("synthetic", "write a kinematic (non-DEM) fault run of known deformation",
+               "Write a run folder whose elements are moved by a prescribed fault displacement field (no DEM "
+               "physics): a known deformation for testing and demonstrating post-processing — a planar normal or "
+               "reverse fault, a graben of two faults dipping towards each other, or a listric fault, sharp "
+               "(--zone 0) or with a shear zone. Lengths in metres, angles in degrees.")
     p.add_argument("out", help="folder to write (created)")
+    p.add_argument("--kind", choices=FAULT_KINDS, default=d.kind, help="fault geometry (default normal)")
     p.add_argument("--width", type=float, default=d.width_m, help="assembly width (m)")
     p.add_argument("--height", type=float, default=d.height_m, help="assembly height (m)")
-    p.add_argument("--fault-x", type=float, default=d.fault_x_m, help="x where the fault meets the base (m)")
-    p.add_argument("--fault-dip", type=float, default=d.fault_dip_deg, help="fault dip (degrees, 1-89)")
-    p.add_argument("--zone", type=float, default=d.zone_m, help="half-width of the shear zone (m)")
+    p.add_argument("--fault-x", type=float, default=d.fault_x_m, help="x where the (left) fault meets the base (m)")
+    p.add_argument("--fault-dip", type=float, default=d.fault_dip_deg,
+                   help="fault dip (degrees, 1-89; a listric fault's dip at the top)")
+    p.add_argument("--graben-width", type=float, default=d.graben_width_m,
+                   help="graben: distance between the two faults' tops (m)")
+    p.add_argument("--listric-base-dip", type=float, default=d.listric_base_dip_deg,
+                   help="listric: the fault's dip at the base (degrees)")
+    p.add_argument("--zone", type=float, default=d.zone_m, help="half-width of the shear zone (m; 0: a sharp fault)")
     p.add_argument("--display-interval", type=float, default=d.display_interval_m,
                    help="fault displacement per increment (m)")
     p.add_argument("--increments", type=int, default=d.increments, help="increments after equilibration")
@@ -190,24 +198,14 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_synthetic(args) -> int:
-    from cdem_engine.synthetic import SyntheticNormalFault, write_synthetic_normal_fault
+    from cdem_engine.synthetic import SyntheticFault, write_synthetic
 
-    problems = []
-    if not 1 <= args.fault_dip <= 89:
-        problems.append(f"--fault-dip {args.fault_dip}: expected 1 to 89 degrees")
-    for name in ("width", "height", "zone", "display_interval", "unit_scaling"):
-        if getattr(args, name) <= 0:
-            problems.append(f"--{name.replace('_', '-')} {getattr(args, name)}: expected a length > 0 m")
-    if args.increments < 1:
-        problems.append(f"--increments {args.increments}: expected at least 1")
-    if 0.125 * args.unit_scaling * 6 > min(args.width, args.height):
-        problems.append(f"--unit-scaling {args.unit_scaling}: elements too large for a {args.width} x {args.height} m box")
-    if problems:
-        raise CdemInputError("; ".join(problems))
-    p = SyntheticNormalFault(width_m=args.width, height_m=args.height, fault_x_m=args.fault_x,
-                             fault_dip_deg=args.fault_dip, zone_m=args.zone, display_interval_m=args.display_interval,
-                             increments=args.increments, unit_scaling_m=args.unit_scaling, seed=args.seed)
-    print(os.path.abspath(write_synthetic_normal_fault(args.out, p)))
+    p = SyntheticFault(kind=args.kind, width_m=args.width, height_m=args.height, fault_x_m=args.fault_x,
+                       fault_dip_deg=args.fault_dip, graben_width_m=args.graben_width,
+                       listric_base_dip_deg=args.listric_base_dip, zone_m=args.zone,
+                       display_interval_m=args.display_interval, increments=args.increments,
+                       unit_scaling_m=args.unit_scaling, seed=args.seed)
+    print(os.path.abspath(write_synthetic(args.out, p)))
     return 0
 
 

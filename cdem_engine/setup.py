@@ -37,7 +37,6 @@ KN_PER_RADIUS = 19944125.80  # N/m per m of average radius (Eq. 5)
 DAMPING_PER_RADIUS = 1091596.58  # N s/m per m of average radius (Eq. 5)
 DAMPING_PER_DT = 3.0e9  # N s/m per s of time step (Table 1)
 BOUNDARY_ACCELERATION = 25.0  # m/s^2: v = 25 dt
-PREGROWTH_LAYERS = 24
 
 MATERIALS = ("frictional-cohesive", "bonded")
 COHESION_LAWS = ("additive", "normal", "literal", "tensile-bond", "tensile-normal")

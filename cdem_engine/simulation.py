@@ -45,6 +45,7 @@ from cdem_engine.assembly import layers_of, packed_assembly, write_assembly
 from cdem_engine.boundaries import Biaxial, confining_forces, make_boundary, overburden_forces
 from cdem_engine.setup import COHESION_LAWS, Derived, Parameters, derive, format_runtime
 from cdem_post.errors import CdemInputError
+from cdem_post.shared.model import PREGROWTH_LAYERS, weak_layers
 
 CHECKPOINT = "checkpoint.npz"
 BIAXIAL_TABLE = "biaxial.csv"
@@ -227,15 +228,7 @@ class Simulation:
 
     def weak_elements(self) -> np.ndarray:
         """The weak interval: the lowest or highest round(24 × portion / 100) pre-growth layers."""
-        p = self.p
-        if p.weak_interval == "none":
-            return np.zeros(self.layer.size, bool)
-        k = int(round(24 * p.weak_portion / 100.0))
-        if p.weak_interval == "lower":
-            sel = (self.layer >= 1) & (self.layer <= k)
-        else:
-            sel = (self.layer > 24 - k) & (self.layer <= 24)
-        return sel & ~self.wall
+        return weak_layers(self.layer, self.p.weak_interval, self.p.weak_portion) & ~self.wall
 
     def _group_friction(self, name, is_base):
         p = self.p
@@ -635,7 +628,7 @@ class Simulation:
 
         New elements come from a dense packing of the region, kept where they lie wholly below sea
         level, above the local surface and clear of every existing element and wall; they are
-        appended as rows with layer 24 + event number. Returns how many were added.
+        appended as rows with layer PREGROWTH_LAYERS (24) + event number. Returns how many were added.
         """
         from scipy.spatial import cKDTree
 
@@ -683,7 +676,7 @@ class Simulation:
             nx, ny, nr = nx[~dropped], ny[~dropped], nr[~dropped]
         if nx.size == 0:
             return 0
-        self.append_elements(nx, ny, nr, 24 + self.sed_events + 1)
+        self.append_elements(nx, ny, nr, PREGROWTH_LAYERS + self.sed_events + 1)
         self.last_deposit = (self.x.size - nx.size, self.x.size, sea)
         return int(nx.size)
 

@@ -1,18 +1,31 @@
 """Kinematic synthetic runs: a run folder from a prescribed displacement field, no DEM physics.
 
-For testing and demonstrating post-processing on a known deformation: an assembly of
-circular elements of cdem's four radii (times the unit scaling), densely packed by overlap
-relaxation, in ``width_m`` × ``height_m``, 24 equal layers, a base and two lateral walls (layer 0),
-displaced increment by increment by a planar normal fault through the base. The hanging wall
-(above a plane of dip ``fault_dip_deg`` through ``(fault_x_m, 0)``, dipping towards +x, so the
-fault reaches the top at ``fault_x_m - height_m / tan(dip)``) and the base and right wall under
-it move down the dip by the boundary displacement; across a zone of half-width ``zone_m`` the
-displacement ramps smoothly (a logistic profile), which gives a localised, known shear zone.
-Increment 0 is the initial state, increment 1 ends a short "equilibration" (a uniform vertical
-compaction of ``compaction`` strain), then each increment adds ``display_interval_m``.
+For testing and demonstrating post-processing on a known deformation: an assembly of circular
+elements of cdem's four radii (times the unit scaling), densely packed by overlap relaxation, in
+``width_m`` × ``height_m``, 24 equal layers, a base and two lateral walls (layer 0), displaced
+increment by increment by one of four fault geometries (``kind``):
+
+- ``normal``: a planar fault of dip ``fault_dip_deg`` through ``(fault_x_m, 0)``, dipping towards
+  +x (it reaches the top at ``fault_x_m - height_m / tan(dip)``); the hanging wall (+x side) slides
+  down the dip by the boundary displacement D: throw ``D sin(dip)``, heave ``D cos(dip)``;
+- ``reverse``: the same plane, the hanging wall slides *up* the dip;
+- ``graben``: that fault and a second one of the same dip dipping towards −x, whose top lies
+  ``graben_width_m`` to the right of the first one's; the keystone block between them slides down
+  both (D along each), the right footwall moves right by ``2 D cos(dip)``. The faults must meet at
+  or below the base;
+- ``listric``: a circular arc reaching the top at ``fault_x_m - height_m / tan(dip)`` (the planar
+  fault's top) with dip ``fault_dip_deg`` there and ``listric_base_dip_deg`` at the base; the
+  hanging wall (inside the circle) rotates rigidly about the arc's centre so that it slides down
+  the arc by D (each horizon's throw then depends on its depth, see :func:`expected_offsets`).
+
+Across a zone of half-width ``zone_m`` the displacement ramps smoothly (a logistic profile of the
+signed distance from the fault): a localised, known shear zone; ``zone_m = 0`` gives a sharp fault
+(a step). Increment 0 is the initial state, increment 1 ends a short "equilibration" (a uniform
+vertical compaction of ``compaction`` strain), then each increment adds ``display_interval_m`` of D.
 
 The folder is written with :mod:`cdem_engine.writers`, exactly like an engine run, and its
 ``model_parameters.txt`` says ``generator = synthetic-kinematic`` so nobody mistakes it for DEM.
+:func:`expected_faults` gives what a structure analysis should measure on it.
 """
 
 from __future__ import annotations
@@ -24,20 +37,25 @@ import numpy as np
 
 from cdem_engine import writers
 from cdem_engine.assembly import relaxed_packing
+from cdem_post.errors import CdemInputError
+from cdem_post.shared.model import PREGROWTH_LAYERS
 
 #: cdem's four element radii, in model units (BRIEF §3)
 RADII_UNITS = (0.05, 0.075, 0.1, 0.125)
-PREGROWTH_LAYERS = 24
+FAULT_KINDS = ("normal", "reverse", "graben", "listric")
 
 
 @dataclass(frozen=True)
-class SyntheticNormalFault:
-    """Parameters of a synthetic normal-fault run (lengths in metres, angles in degrees)."""
+class SyntheticFault:
+    """Parameters of a synthetic fault run (lengths in metres, angles in degrees; module docstring)."""
 
+    kind: str = "normal"
     width_m: float = 10_000.0
     height_m: float = 5_000.0
     fault_x_m: float = 4_000.0
     fault_dip_deg: float = 60.0
+    graben_width_m: float = 6_000.0
+    listric_base_dip_deg: float = 20.0
     zone_m: float = 150.0
     display_interval_m: float = 50.0
     increments: int = 20  # after equilibration
@@ -45,6 +63,34 @@ class SyntheticNormalFault:
     unit_scaling_m: float = 1000.0  # radii are cdem's 0.05-0.125 units times this
     packing_fraction: float = 0.80
     seed: int = 1
+
+    def problems(self) -> list[str]:
+        """What is wrong with these parameters (empty when they make a run)."""
+        out = []
+        if self.kind not in FAULT_KINDS:
+            out.append(f"kind {self.kind!r}: expected one of {', '.join(FAULT_KINDS)}")
+        if not 1 <= self.fault_dip_deg <= 89:
+            out.append(f"fault dip {self.fault_dip_deg}: expected 1 to 89 degrees")
+        for name in ("width_m", "height_m", "display_interval_m", "unit_scaling_m"):
+            if not getattr(self, name) > 0:
+                out.append(f"{name} {getattr(self, name)}: expected a length > 0 m")
+        if self.zone_m < 0:
+            out.append(f"zone_m {self.zone_m}: expected a half-width >= 0 m (0: a sharp fault)")
+        if self.increments < 1:
+            out.append(f"increments {self.increments}: expected at least 1")
+        if 0.125 * self.unit_scaling_m * 6 > min(self.width_m, self.height_m):
+            out.append(f"unit scaling {self.unit_scaling_m}: elements too large for a {self.width_m} x "
+                       f"{self.height_m} m box")
+        if self.kind == "listric" and not 0 < self.listric_base_dip_deg < self.fault_dip_deg:
+            out.append(f"listric base dip {self.listric_base_dip_deg}: expected more than 0 and less than the "
+                       f"top dip {self.fault_dip_deg} degrees")
+        if self.kind == "graben" and self.fault_dip_deg <= 89:
+            apex = self.height_m - 0.5 * self.graben_width_m * np.tan(np.radians(self.fault_dip_deg))
+            if apex > 0:
+                out.append(f"graben width {self.graben_width_m} m: the two faults would meet {apex:.0f} m above "
+                           "the base; widen the graben or lower the dip so that they meet at or below it")
+        return out
+
 
 
 def wall_elements(width_m: float, height_m: float, radius_m: float):
@@ -59,8 +105,82 @@ def wall_elements(width_m: float, height_m: float, radius_m: float):
     return x, y, side
 
 
-def write_synthetic_normal_fault(folder: str | os.PathLike, p: SyntheticNormalFault = SyntheticNormalFault()) -> str:
+def _ramp(distance, zone_m):
+    """0 on the footwall side, 1 on the hanging-wall side: logistic over the zone, a step when it is 0."""
+    if zone_m == 0:
+        return (distance > 0).astype(float)
+    with np.errstate(over="ignore"):
+        return 1.0 / (1.0 + np.exp(-distance / (zone_m / 4)))
+
+
+def listric_circle(p: SyntheticFault):
+    """(xc, yc, R): the centre and radius (m) of the listric fault's arc (module docstring)."""
+    top, base = np.radians(p.fault_dip_deg), np.radians(p.listric_base_dip_deg)
+    radius = p.height_m / (np.cos(base) - np.cos(top))
+    x_top = p.fault_x_m - p.height_m / np.tan(top)
+    return x_top + radius * np.sin(top), radius * np.cos(base), radius
+
+
+def displacement_field(p: SyntheticFault, x, y, d_m: float):
+    """(ux, uy) in metres of points (x, y) of the initial state after a boundary displacement ``d_m``."""
+    dip = np.radians(p.fault_dip_deg)
+    down = np.array([np.cos(dip), -np.sin(dip)])  # down the dip of a fault dipping towards +x
+    plane = (x - p.fault_x_m) * np.sin(dip) + y * np.cos(dip)  # signed distance, + in the hanging wall
+    if p.kind in ("normal", "reverse"):
+        w = _ramp(plane, p.zone_m) * (d_m if p.kind == "normal" else -d_m)
+        return w * down[0], w * down[1]
+    if p.kind == "graben":
+        # the right fault dips towards -x: it meets the base height / tan(dip) left of its top
+        x_right_base = p.fault_x_m + p.graben_width_m - 2 * p.height_m / np.tan(dip)
+        mirror = (x_right_base - x) * np.sin(dip) + y * np.cos(dip)  # + on the keystone's side
+        a, b = _ramp(plane, p.zone_m), _ramp(mirror, p.zone_m)
+        block = d_m * down  # the keystone slides down both faults; the right footwall moves right
+        return a * b * block[0] + a * (1 - b) * 2 * d_m * np.cos(dip), a * b * block[1]
+    xc, yc, radius = listric_circle(p)
+    dx, dy = x - xc, y - yc
+    w = _ramp(radius - np.hypot(dx, dy), p.zone_m)
+    theta = d_m / radius  # counter-clockwise: down the arc towards its flatter base
+    c, s = np.cos(theta) - 1.0, np.sin(theta)
+    return w * (c * dx - s * dy), w * (s * dx + c * dy)
+
+
+def expected_faults(p: SyntheticFault, horizons=None) -> list[dict]:
+    """What a structure analysis should find at the run's end: per fault its top (at the initial top
+    surface), dips (mean, top, base), the direction it dips towards, its sense, and its throw and heave
+    (m) for each horizon height in ``horizons`` (m; default the tops of layers 1 to 23)."""
+    d = p.display_interval_m * p.increments
+    hs = np.asarray(horizons if horizons is not None else np.arange(1, PREGROWTH_LAYERS) * p.height_m / PREGROWTH_LAYERS)
+    dip = p.fault_dip_deg
+    x_top = p.fault_x_m - p.height_m / np.tan(np.radians(dip))
+    planar = {"dip_deg": dip, "dip_top_deg": dip, "dip_base_deg": dip, "throw_m": np.full(hs.size, d * np.sin(np.radians(dip))),
+              "heave_m": np.full(hs.size, d * np.cos(np.radians(dip)))}
+    if p.kind in ("normal", "reverse"):
+        return [{"x_top_m": x_top, "y_top_m": p.height_m, "dips_towards": "+x",
+                 "sense": p.kind, "horizons_m": hs, **planar}]
+    if p.kind == "graben":
+        return [{"x_top_m": x_top, "y_top_m": p.height_m, "dips_towards": "+x", "sense": "normal", "horizons_m": hs,
+                 **planar},
+                {"x_top_m": x_top + p.graben_width_m, "y_top_m": p.height_m, "dips_towards": "-x", "sense": "normal",
+                 "horizons_m": hs, **planar}]
+    xc, yc, radius = listric_circle(p)
+    theta = d / radius
+    # the footwall cut-off of a horizon at height h lies on the arc; its hanging-wall twin is that point
+    # rotated by theta about the centre (it stays on the arc)
+    ang = np.arcsin(np.clip((yc - hs) / radius, -1, 1))  # angle below the centre's horizontal
+    fx, fy = xc - radius * np.cos(ang), yc - radius * np.sin(ang)
+    c, s = np.cos(theta), np.sin(theta)
+    hx = xc + c * (fx - xc) - s * (fy - yc)
+    hy = yc + s * (fx - xc) + c * (fy - yc)
+    return [{"x_top_m": x_top, "y_top_m": p.height_m, "dips_towards": "+x", "sense": "normal", "horizons_m": hs,
+             "dip_deg": 0.5 * (dip + p.listric_base_dip_deg), "dip_top_deg": dip, "dip_base_deg": p.listric_base_dip_deg,
+             "throw_m": fy - hy, "heave_m": hx - fx}]
+
+
+def write_synthetic(folder: str | os.PathLike, p: SyntheticFault = SyntheticFault()) -> str:
     """Write the synthetic run folder; returns its path."""
+    problems = p.problems()
+    if problems:
+        raise CdemInputError("synthetic run: " + "; ".join(problems))
     folder = os.fspath(folder)
     os.makedirs(folder, exist_ok=True)
     rng = np.random.default_rng(p.seed)
@@ -74,15 +194,6 @@ def write_synthetic_normal_fault(folder: str | os.PathLike, p: SyntheticNormalFa
     radius = np.concatenate([r, np.full(wx.size, wr)])
     layers = np.concatenate([layer, np.zeros(wx.size, np.int64)])
     is_wall = layers <= 0
-    side = np.concatenate([np.full(x.size, np.nan), side])  # 0 base, -1 left, +1 right wall
-    dip = np.radians(p.fault_dip_deg)
-    direction = np.array([np.cos(dip), -np.sin(dip)])
-    # signed distance from the fault plane x = fault_x - y / tan(dip), positive in the hanging wall
-    normal = np.array([np.sin(dip), np.cos(dip)])
-    dist = (x0 - p.fault_x_m) * normal[0] + y0 * normal[1]
-    weight = 1.0 / (1.0 + np.exp(-dist / (p.zone_m / 4)))
-    hanging_wall_walls = is_wall & (((side == 0) & (x0 > p.fault_x_m)) | (side == 1))
-    weight[is_wall] = hanging_wall_walls[is_wall].astype(float)
 
     params = asdict(p)
     n_total = p.increments + 2
@@ -91,7 +202,8 @@ def write_synthetic_normal_fault(folder: str | os.PathLike, p: SyntheticNormalFa
         "elements": int(x0.size), "wall_elements": int(is_wall.sum()),
         "width_m": p.width_m, "height_m": p.height_m,
         "radii_m": sorted({round(float(v), 6) for v in r}), "max_radius_m": wr,
-        "boundary": "normal-fault", "fault_dip": p.fault_dip_deg, "fault_x_m": p.fault_x_m,
+        "boundary": "reverse-fault" if p.kind == "reverse" else "normal-fault", "fault_dip": p.fault_dip_deg,
+        "fault_x_m": p.fault_x_m,
         "display_interval": p.display_interval_m, "increments": n_total,
         "equilibration_increment": 1,
         "boundary_displacement_total_m": p.display_interval_m * p.increments,
@@ -103,9 +215,11 @@ def write_synthetic_normal_fault(folder: str | os.PathLike, p: SyntheticNormalFa
     for k in range(n_total):
         settle = min(k, 1) * p.compaction
         d = max(k - 1, 0) * p.display_interval_m
-        xs = x0 + weight * d * direction[0]
-        ys = y0 * (1 - settle * ~is_wall) + weight * d * direction[1]
+        ux, uy = displacement_field(p, x0, y0, d)
+        xs = x0 + ux
+        ys = y0 * (1 - settle * ~is_wall) + uy
         writers.write_increment(folder, k, step=k * 1000, time_s=k * 10.0, displacement=d,
                                 columns={"x": xs, "y": ys, "radius": radius, "layer": layers})
     writers.write_complete(folder, f"synthetic run complete: {n_total} increments")
     return folder
+

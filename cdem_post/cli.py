@@ -21,6 +21,7 @@ EPILOG = """examples:
   cdem-post export-sspx RUN --increment last --layout cdem --out run_sspx.txt
   cdem-post export-vtk RUN --out vtk/ --increments 1-last --quantities displacement,gamma_max   (ParaView)
   cdem-post export-dump RUN --out run.dump --increments all                                   (OVITO, LAMMPS)
+  cdem-post structure RUN --increment all --out structure/   (faults, throws, horizons, wedge taper, graben width)
   cdem-post biaxial runs/biaxial_* --out calibration/
   cdem-post repose runs/repose
   cdem-post render RUN --increment last --color gamma_max --out strain.png
@@ -166,6 +167,24 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
         add_reader_options(p)
         p.set_defaults(func=cmd_export_series, series=name)
+
+    p = sub(sp, "structure", "measure faults, horizons, folds, grabens and wedges (CSV tables)",
+            "Measure the run's structures increment by increment (docs/STRUCTURE.md): the horizons (the top of "
+            "each layer, cut where faults offset them) and the surface; the faults, found from localised strain "
+            "(total, and over the last --lag increments) and the offset of their walls, with their top and base, "
+            "length, dip (mean, top, base), dip direction, sense, throw and heave and whether they are active, "
+            "tracked through time; the wedge's taper, front and thrust spacing, the graben's width and depth, "
+            "folds' steepest limbs and relief. Writes faults.csv, fault_history.csv, offsets.csv, horizons.csv, "
+            "surface.csv, folds.csv and structure.csv to --out and prints a short table.")
+    p.add_argument("path", help="run folder, store or displacement table")
+    p.add_argument("--increment", default="last", help="last (default), all, an index, 3,7,last, a range 2-10 or a "
+                   "slice 2:10:2 (0-based); fault identities and histories follow the increments given")
+    p.add_argument("--lag", type=int, default=5, help="increments back for the incremental strain that tells "
+                   "active and new faults (default 5)")
+    p.add_argument("--out", required=True, help="folder for the tables (created)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_structure)
 
     p = sub(sp, "biaxial", "calibrate: stress-strain, Mohr circles, C and phi from biaxial runs",
             "From biaxial runs (one per confining pressure): the sample's stress-strain curves, failure "
@@ -495,6 +514,20 @@ def cmd_export_series(args) -> int:
           + (f"; the collection's times are the {res.time_axis}" if args.series == "export-vtk" else ""),
           file=sys.stderr)
     for path in res.paths[:1] if args.series == "export-vtk" else res.paths:
+        print(path)
+    return 0
+
+
+def cmd_structure(args) -> int:
+    from cdem_post.analysis.structures import structure, summary_table
+
+    run = open_from_args(args)
+    res = structure(run, args.increment, args.lag, progress=False if args.no_progress else None)
+    paths = res.write(args.out)
+    print(summary_table(res))
+    for note in res.notes:
+        print(f"note: {note}", file=sys.stderr)
+    for path in paths:
         print(path)
     return 0
 

@@ -22,8 +22,8 @@ from matplotlib.collections import LineCollection
 from cdem_post.analysis.uplift import symmetric_limits
 from cdem_post.render.raster import TrueSizeDisks
 from cdem_post.run import Increment
+from cdem_post.shared.model import PREGROWTH_LAYERS, weak_layers
 
-PREGROWTH_LAYERS = 24
 YELLOW = mcolors.to_rgba("#f2c230")
 RED = mcolors.to_rgba("#c0392b")
 WALL = mcolors.to_rgba("0.55")
@@ -67,13 +67,9 @@ def weak_mask(inc: Increment, params: dict) -> np.ndarray:
     """Elements of the weak interval recorded in the parameters (by pre-growth layer)."""
     where = str(params.get("weak_interval", "none")).lower()
     portion = params.get("weak_portion")
-    if where not in ("lower", "upper") or not isinstance(portion, (int, float)) or isinstance(portion, bool):
+    if not isinstance(portion, (int, float)) or isinstance(portion, bool):
         return np.zeros(len(inc), bool)
-    n = int(round(PREGROWTH_LAYERS * float(portion) / 100.0))
-    layer = inc.layer
-    if where == "lower":
-        return (layer >= 1) & (layer <= n)
-    return (layer > PREGROWTH_LAYERS - n) & (layer <= PREGROWTH_LAYERS)
+    return weak_layers(inc.layer, where, portion)
 
 
 def value_colors(inc: Increment, values, cmap, norm) -> np.ndarray:

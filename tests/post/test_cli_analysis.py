@@ -8,14 +8,14 @@ import pytest
 
 from cdem_post.analysis.calibration import mohr_coulomb_peak
 from cdem_post.cli import main
-from cdem_engine.synthetic import SyntheticNormalFault, write_synthetic_normal_fault
+from cdem_engine.synthetic import SyntheticFault, write_synthetic
 from tests.post.test_analysis import synthetic_biaxial
 
 
 @pytest.fixture(scope="module")
 def synthetic(tmp_path_factory):
     folder = tmp_path_factory.mktemp("syn") / "nf"
-    write_synthetic_normal_fault(folder, SyntheticNormalFault(width_m=4000, height_m=2000, fault_x_m=1500,
+    write_synthetic(folder, SyntheticFault(width_m=4000, height_m=2000, fault_x_m=1500,
                                                               increments=4, unit_scaling_m=400))
     return folder
 

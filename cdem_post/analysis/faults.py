@@ -1,0 +1,276 @@
+"""Fault traces from a strain image: the ridges of localised shear, as polylines (metres).
+
+The rule (its parameters are the fields of :class:`FaultRules`; lengths in maximum element radii
+``r``, so one rule serves every element size):
+
+1. The field is γmax of the least-squares strain (:mod:`cdem_post.analysis.strain`), painted on the
+   element grid (:mod:`cdem_post.analysis.fields`), capped at ``gamma_cap`` (near-degenerate fits
+   give absurd values) and smoothed by a Gaussian of ``smoothing_r``·r.
+2. **Localised** is ``background_factor`` times the field's median over the model, and at least
+   ``min_gamma``: DEM assemblies strain everywhere a little, a fault is many times the background.
+   A zone is a connected region above that level which somewhere exceeds ``peak_factor`` times it
+   (hysteresis: a faint halo joins a strong zone, a faint zone alone is not one).
+3. The **ridge** of a zone: pixels that are the field's maximum across the ridge (along the
+   eigenvector of the Hessian's most negative eigenvalue), at least ``edge_r``·r inside the model
+   (the one-sided fits at a free edge are noisy); widened by ``bridge_r``·r (a void or a kink
+   breaks a ridge into pieces) and thinned again to a one-pixel skeleton, whose ends are trimmed by
+   as much (the skeleton of the widened band curls into its corners there).
+4. The skeleton becomes a graph (skan): side branches shorter than ``twig_r``·r are pruned, and
+   branches that meet at a junction are one trace where they continue within ``join_angle_deg``.
+5. A trace is a **fault** when it is at least ``min_length_r``·r long, fairly straight (its ends
+   at least ``min_straightness`` of its length apart) and its walls moved past each other: the
+   displacement sampled ``side_r``·r either side differs along the trace by at least
+   ``min_offset_r``·r (the cross-check with the deformation: strain noise has no offset), and the
+   strain is localised on it: γmax along the trace is at least ``min_contrast`` times γmax
+   ``contrast_r``·r away on its more strained side (a ridge in a flowing, evenly sheared layer is not a
+   fault).
+
+Horizons then check and measure what the faults offset (:mod:`cdem_post.analysis.structures`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy import ndimage as ndi
+
+
+@dataclass(frozen=True)
+class FaultRules:
+    """Parameters of the fault rule (module docstring); lengths in maximum element radii."""
+
+    smoothing_r: float = 2.0
+    gamma_cap: float = 10.0
+    background_factor: float = 2.0
+    min_gamma: float = 0.1
+    peak_factor: float = 1.5
+    edge_r: float = 1.0
+    twig_r: float = 4.0
+    join_angle_deg: float = 35.0
+    bridge_r: float = 2.0
+    min_length_r: float = 10.0
+    min_straightness: float = 0.7
+    side_r: float = 3.0
+    min_offset_r: float = 0.5
+    contrast_r: float = 4.0
+    max_width_r: float = 10.0
+    min_contrast: float = 1.0
+
+
+@njit(cache=True)
+def _ridge(f, inside, low):
+    """Pixels of ``f`` (> low, inside) that are its maximum across the ridge: the two bilinear samples
+    one pixel away along the eigenvector of the Hessian's most negative eigenvalue are not larger."""
+    ny, nx = f.shape
+    out = np.zeros((ny, nx), np.bool_)
+    for i in range(1, ny - 1):
+        for j in range(1, nx - 1):
+            v = f[i, j]
+            if not inside[i, j] or not v > low:
+                continue
+            hxx = f[i, j + 1] - 2.0 * v + f[i, j - 1]
+            hyy = f[i + 1, j] - 2.0 * v + f[i - 1, j]
+            hxy = 0.25 * (f[i + 1, j + 1] - f[i + 1, j - 1] - f[i - 1, j + 1] + f[i - 1, j - 1])
+            if not (np.isfinite(hxx) and np.isfinite(hyy) and np.isfinite(hxy)):
+                continue
+            half = 0.5 * (hxx + hyy)
+            rad = np.sqrt(0.25 * (hxx - hyy) ** 2 + hxy * hxy)
+            l1 = half - rad
+            if l1 >= 0.0:
+                continue
+            if abs(hxy) > 1e-300:
+                ex, ey = l1 - hyy, hxy
+            elif hxx <= hyy:
+                ex, ey = 1.0, 0.0
+            else:
+                ex, ey = 0.0, 1.0
+            norm = np.sqrt(ex * ex + ey * ey)
+            ex /= norm
+            ey /= norm
+            top = True
+            for sign in (-1.0, 1.0):
+                xx = j + sign * ex
+                yy = i + sign * ey
+                j0 = int(np.floor(xx))
+                i0 = int(np.floor(yy))
+                fx = xx - j0
+                fy = yy - i0
+                s = (f[i0, j0] * (1 - fx) * (1 - fy) + f[i0, j0 + 1] * fx * (1 - fy)
+                     + f[i0 + 1, j0] * (1 - fx) * fy + f[i0 + 1, j0 + 1] * fx * fy)
+                if s > v:
+                    top = False
+            out[i, j] = top
+    return out
+
+
+def _disk(radius_px: int) -> np.ndarray:
+    yy, xx = np.mgrid[-radius_px:radius_px + 1, -radius_px:radius_px + 1]
+    return xx * xx + yy * yy <= radius_px * radius_px
+
+
+def localised_level(field, solid, rules: FaultRules) -> float:
+    """The level above which the field counts as localised (rule 2)."""
+    values = field[solid & np.isfinite(field)]
+    if values.size == 0:
+        return np.inf
+    return max(rules.min_gamma, rules.background_factor * float(np.median(values)))
+
+
+def zones(field, solid, level: float, rules: FaultRules) -> np.ndarray:
+    """Rule 2: pixels of the zones of localised strain (bool image)."""
+    from skimage.filters import apply_hysteresis_threshold
+
+    f = np.where(solid & np.isfinite(field), field, 0.0)
+    return apply_hysteresis_threshold(f, level, rules.peak_factor * level)
+
+
+def skeleton_traces(field, solid, zone, level: float, r_px: float, rules: FaultRules) -> list[np.ndarray]:
+    """Rules 3 and 4: the traces of the zones' ridges, each an (n, 2) array of (row, col) pixels.
+
+    ``solid``: the model's pixels, its voids included (:attr:`ElementGrid.inside`)."""
+    import skan
+    from skimage.morphology import remove_small_holes, skeletonize
+
+    inside = ndi.binary_erosion(solid, iterations=max(int(round(rules.edge_r * r_px)), 1)) & zone
+    ridge = _ridge(np.log(np.where(np.isfinite(field) & (field > 0), field, 1e-300)), inside, np.log(level))
+    # join ridge pixels up to about 2 r apart (a void or a kink breaks a ridge), then thin the band again
+    reach = max(int(round(rules.bridge_r * r_px)), 1)
+    ridge = ndi.binary_dilation(ridge, _disk(reach)) & zone
+    ridge = remove_small_holes(ridge, max_size=int(np.pi * (2 * reach) ** 2))  # no loops round small voids
+    skeleton = skeletonize(ridge)
+    labels, count = ndi.label(skeleton, np.ones((3, 3), bool))
+    if count == 0:
+        return []
+    size = np.bincount(labels.ravel())
+    keep = size >= max(rules.twig_r * r_px, 3)
+    keep[0] = False
+    skeleton = keep[labels]
+    if not skeleton.any():
+        return []
+    graph = skan.Skeleton(skeleton)
+    graph, table = _pruned(graph, rules.twig_r * r_px)
+    # the widened band reaches bridge_r beyond a ridge's end, where the skeleton curls into its corner
+    trim = max(int(round(rules.bridge_r * r_px)), 1)
+    return [c[trim:-trim] for c in _chains(graph, table, rules.join_angle_deg) if len(c) > 2 * trim + 2]
+
+
+def _pruned(graph, twig_px: float):
+    """The skeleton graph without junction-to-end branches shorter than ``twig_px``, pruned until none."""
+    import skan
+
+    while True:
+        table = skan.summarize(graph, separator="_")
+        twigs = np.flatnonzero((table["branch_type"].to_numpy() == 1)
+                               & (table["branch_distance"].to_numpy() < twig_px))
+        if twigs.size == 0 or twigs.size == len(table):
+            return graph, table
+        graph = graph.prune_paths(twigs)
+
+
+def _chains(graph, table, join_angle_deg: float) -> list[np.ndarray]:
+    """Join the graph's paths through junctions where two of them continue straight (rule 4)."""
+    paths = [graph.path_coordinates(i).astype(np.float64) for i in range(len(table))]
+    ends: dict[int, list[tuple[int, int]]] = {}
+    for i, (a, b) in enumerate(zip(table["node_id_src"].to_numpy(), table["node_id_dst"].to_numpy())):
+        ends.setdefault(int(a), []).append((i, 0))
+        ends.setdefault(int(b), []).append((i, 1))
+
+    def leaving(i, side, k=6):  # unit direction of path i leaving its end `side`
+        c = paths[i] if side == 0 else paths[i][::-1]
+        v = c[min(k, len(c) - 1)] - c[0]
+        return v / (np.hypot(*v) + 1e-12)
+
+    link: dict[tuple[int, int], tuple[int, int]] = {}
+    straight = np.cos(np.radians(join_angle_deg))
+    for members in ends.values():
+        pairs = sorted(((-float(np.dot(leaving(*a), leaving(*b))), a, b)
+                        for n, a in enumerate(members) for b in members[n + 1:] if a[0] != b[0]), reverse=True)
+        used = set()
+        for cos, a, b in pairs:
+            if cos >= straight and a not in used and b not in used:
+                used.update((a, b))
+                link[a], link[b] = b, a
+    seen, out = set(), []
+    for i in range(len(paths)):
+        if i in seen:
+            continue
+        start, side = i, 0  # walk back to the chain's first path
+        while (start, side) in link:
+            j, s = link[(start, side)]
+            if j == i:
+                break
+            start, side = j, 1 - s
+        pieces, cur, enter = [], start, side
+        while cur not in seen:
+            seen.add(cur)
+            pieces.append(paths[cur] if enter == 0 else paths[cur][::-1])
+            nxt = link.get((cur, 1 - enter))
+            if nxt is None:
+                break
+            cur, enter = nxt
+        out.append(np.concatenate(pieces))
+    return out
+
+
+def smooth_polyline(xy, step_m: float, sigma_m: float) -> np.ndarray:
+    """A polyline resampled every ``step_m`` along its length and smoothed by a Gaussian of
+    ``sigma_m`` (its ends kept in place): a pixel staircase becomes a line whose dips mean something."""
+    from scipy.ndimage import gaussian_filter1d
+
+    xy = np.asarray(xy, dtype=np.float64)
+    seg = np.hypot(*np.diff(xy, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0:
+        return xy[:1]
+    n = max(int(np.ceil(s[-1] / step_m)), 1) + 1
+    t = np.linspace(0.0, s[-1], n)
+    out = np.column_stack([np.interp(t, s, xy[:, 0]), np.interp(t, s, xy[:, 1])])
+    if n > 3 and sigma_m > 0:
+        sm = gaussian_filter1d(out, sigma_m / (s[-1] / (n - 1)), axis=0, mode="nearest")
+        out = np.vstack([out[:1], sm[1:-1], out[-1:]])
+    return out
+
+
+def polyline_length(xy) -> float:
+    return float(np.hypot(*np.diff(np.asarray(xy), axis=0).T).sum()) if len(xy) > 1 else 0.0
+
+
+def dip_of(xy) -> float:
+    """Dip (degrees from horizontal, 0-90) of the total-least-squares line through points."""
+    xy = np.asarray(xy)
+    if len(xy) < 2:
+        return np.nan
+    d = xy - xy.mean(axis=0)
+    _, _, vt = np.linalg.svd(d, full_matrices=False)
+    return float(np.degrees(np.arctan2(abs(vt[0, 1]), abs(vt[0, 0]))))
+
+
+def mean_dip(xy) -> float:
+    """Length-weighted mean dip (degrees) of a polyline's segments."""
+    d = np.diff(np.asarray(xy), axis=0)
+    length = np.hypot(d[:, 0], d[:, 1])
+    if length.sum() <= 0:
+        return np.nan
+    return float(np.degrees(np.sum(np.arctan2(np.abs(d[:, 1]), np.abs(d[:, 0])) * length) / length.sum()))
+
+
+def part(xy, lo: float, hi: float) -> np.ndarray:
+    """The stretch of a polyline between fractions ``lo`` and ``hi`` of its length."""
+    xy = np.asarray(xy)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    if s[-1] <= 0:
+        return xy
+    keep = (s >= lo * s[-1]) & (s <= hi * s[-1])
+    return xy[keep] if keep.sum() >= 2 else xy[[max(np.searchsorted(s, lo * s[-1]) - 1, 0), -1]]
+
+
+def wall_normals(xy) -> tuple[np.ndarray, np.ndarray]:
+    """Unit down-dip tangents and hanging-wall normals at a polyline's points (ordered top to base):
+    the normal is the tangent turned a quarter towards +y, i.e. towards the wall above the fault."""
+    t = np.gradient(np.asarray(xy), axis=0)
+    t /= np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-12)[:, None]
+    n = np.column_stack([-t[:, 1], t[:, 0]])
+    n[n[:, 1] < 0] *= -1
+    return t, n
