@@ -144,36 +144,50 @@ def displacement_field(p: SyntheticFault, x, y, d_m: float):
     return w * (c * dx - s * dy), w * (s * dx + c * dy)
 
 
-def expected_faults(p: SyntheticFault, horizons=None) -> list[dict]:
-    """What a structure analysis should find at the run's end: per fault its top (at the initial top
-    surface), dips (mean, top, base), the direction it dips towards, its sense, and its throw and heave
-    (m) for each horizon height in ``horizons`` (m; default the tops of layers 1 to 23)."""
+def expected_faults(p: SyntheticFault, horizons=None, end_fraction: float = 0.2) -> list[dict]:
+    """What a structure analysis should find at the run's end, per fault: its top (where the two walls'
+    contact ends at the surface: the hanging wall's top corner for a normal fault, the footwall's for
+    a reverse one, whose hanging wall overhangs it), its dips (the length-weighted mean of the
+    contact, and the mean over its upper and lower ``end_fraction`` of length), the direction it dips
+    towards, its sense, and its throw and heave (m) at each horizon height in ``horizons`` (m of the
+    initial state; default the tops of layers 1 to 23)."""
     d = p.display_interval_m * p.increments
     hs = np.asarray(horizons if horizons is not None else np.arange(1, PREGROWTH_LAYERS) * p.height_m / PREGROWTH_LAYERS)
     dip = p.fault_dip_deg
-    x_top = p.fault_x_m - p.height_m / np.tan(np.radians(dip))
-    planar = {"dip_deg": dip, "dip_top_deg": dip, "dip_base_deg": dip, "throw_m": np.full(hs.size, d * np.sin(np.radians(dip))),
-              "heave_m": np.full(hs.size, d * np.cos(np.radians(dip)))}
-    if p.kind in ("normal", "reverse"):
-        return [{"x_top_m": x_top, "y_top_m": p.height_m, "dips_towards": "+x",
-                 "sense": p.kind, "horizons_m": hs, **planar}]
+    rad = np.radians(dip)
+    x_top = p.fault_x_m - p.height_m / np.tan(rad)
+    planar = {"dip_deg": dip, "dip_top_deg": dip, "dip_base_deg": dip, "horizons_m": hs,
+              "throw_m": np.full(hs.size, d * np.sin(rad)), "heave_m": np.full(hs.size, d * np.cos(rad))}
+    if p.kind == "normal":
+        return [{"x_top_m": x_top + d * np.cos(rad), "y_top_m": p.height_m - d * np.sin(rad), "dips_towards": "+x",
+                 "sense": "normal", **planar}]
+    if p.kind == "reverse":
+        return [{"x_top_m": x_top, "y_top_m": p.height_m, "dips_towards": "+x", "sense": "reverse", **planar}]
     if p.kind == "graben":
-        return [{"x_top_m": x_top, "y_top_m": p.height_m, "dips_towards": "+x", "sense": "normal", "horizons_m": hs,
-                 **planar},
-                {"x_top_m": x_top + p.graben_width_m, "y_top_m": p.height_m, "dips_towards": "-x", "sense": "normal",
-                 "horizons_m": hs, **planar}]
+        return [{"x_top_m": x_top + d * np.cos(rad), "y_top_m": p.height_m - d * np.sin(rad), "dips_towards": "+x",
+                 "sense": "normal", **planar},
+                {"x_top_m": x_top + p.graben_width_m + d * np.cos(rad), "y_top_m": p.height_m - d * np.sin(rad),
+                 "dips_towards": "-x", "sense": "normal", **planar}]
     xc, yc, radius = listric_circle(p)
     theta = d / radius
+    c, s = np.cos(theta), np.sin(theta)
+
+    def rotated(px, py):
+        return xc + c * (px - xc) - s * (py - yc), yc + s * (px - xc) + c * (py - yc)
+
     # the footwall cut-off of a horizon at height h lies on the arc; its hanging-wall twin is that point
     # rotated by theta about the centre (it stays on the arc)
     ang = np.arcsin(np.clip((yc - hs) / radius, -1, 1))  # angle below the centre's horizontal
     fx, fy = xc - radius * np.cos(ang), yc - radius * np.sin(ang)
-    c, s = np.cos(theta), np.sin(theta)
-    hx = xc + c * (fx - xc) - s * (fy - yc)
-    hy = yc + s * (fx - xc) + c * (fy - yc)
-    return [{"x_top_m": x_top, "y_top_m": p.height_m, "dips_towards": "+x", "sense": "normal", "horizons_m": hs,
-             "dip_deg": 0.5 * (dip + p.listric_base_dip_deg), "dip_top_deg": dip, "dip_base_deg": p.listric_base_dip_deg,
-             "throw_m": fy - hy, "heave_m": hx - fx}]
+    hx, hy = rotated(fx, fy)
+    # the contact runs down the arc from the hanging wall's top corner (the top rotated: its dip is the
+    # top dip less theta) to the base; along it the dip falls linearly with length
+    top_dip, base_dip = dip - np.degrees(theta), p.listric_base_dip_deg
+    tx, ty = rotated(x_top, p.height_m)
+    span = top_dip - base_dip
+    return [{"x_top_m": tx, "y_top_m": ty, "dips_towards": "+x", "sense": "normal", "horizons_m": hs,
+             "dip_deg": 0.5 * (top_dip + base_dip), "dip_top_deg": top_dip - 0.5 * end_fraction * span,
+             "dip_base_deg": base_dip + 0.5 * end_fraction * span, "throw_m": fy - hy, "heave_m": hx - fx}]
 
 
 def write_synthetic(folder: str | os.PathLike, p: SyntheticFault = SyntheticFault()) -> str:
@@ -223,3 +237,35 @@ def write_synthetic(folder: str | os.PathLike, p: SyntheticFault = SyntheticFaul
     writers.write_complete(folder, f"synthetic run complete: {n_total} increments")
     return folder
 
+
+
+def compare_faults(faults, offsets, expected: list[dict]) -> list[dict]:
+    """Measured faults (rows of a structure analysis' ``faults`` and ``offsets`` tables, one increment)
+    against :func:`expected_faults`: per expected fault, the measured one of the same dip direction
+    whose top lies nearest, and the differences. Throw and heave compare the fault's with the
+    largest expected throw (the expected maximum) and, per horizon, the median relative error.
+    """
+    out = []
+    for e in expected:
+        cand = faults[faults["dips_towards"] == e["dips_towards"]]
+        if len(cand) == 0:
+            out.append({"expected_x_top_m": e["x_top_m"], "found": False})
+            continue
+        dist = np.hypot(cand["x_top_m"] - e["x_top_m"], cand["y_top_m"] - e["y_top_m"])
+        f = cand.loc[dist.idxmin()]
+        throw, heave = float(np.max(e["throw_m"])), float(e["heave_m"][int(np.argmax(e["throw_m"]))])
+        per = offsets[offsets["fault"] == f["fault"]]
+        heights = np.asarray(e["horizons_m"])
+        rel = []
+        for _, o in per.iterrows():
+            k = int(o["horizon"]) - 1
+            if 0 <= k < heights.size and e["throw_m"][k] > 0:
+                rel.append(abs(o["throw_m"] - e["throw_m"][k]) / e["throw_m"][k])
+        out.append({"found": True, "fault": int(f["fault"]), "sense": f["sense"], "expected_sense": e["sense"],
+                    "top_error_m": float(dist.min()), "dip_deg": f["dip_deg"], "expected_dip_deg": e["dip_deg"],
+                    "dip_top_deg": f["dip_top_deg"], "expected_dip_top_deg": e["dip_top_deg"],
+                    "dip_base_deg": f["dip_base_deg"], "expected_dip_base_deg": e["dip_base_deg"],
+                    "throw_m": f["throw_m"], "expected_throw_m": throw, "heave_m": f["heave_m"],
+                    "expected_heave_m": heave, "horizon_throw_error": float(np.median(rel)) if rel else np.nan,
+                    "length_m": f["length_m"]})
+    return out

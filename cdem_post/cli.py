@@ -25,6 +25,7 @@ EPILOG = """examples:
   cdem-post biaxial runs/biaxial_* --out calibration/
   cdem-post repose runs/repose
   cdem-post render RUN --increment last --color gamma_max --out strain.png
+  cdem-post render RUN --color gamma_max --faults --horizons --out faults.png
   cdem-post animate RUN --out run.gif --odd-only --quality 6
   cdem-post compare RUN_A RUN_B --color gamma_max --out compare.gif
   cdem-post watch RUN --poll 5 --png newest.png --until-complete     (NFS/Lustre: --poll)
@@ -164,6 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "(--lag increments before) or a 0-based index")
         p.add_argument("--lag", type=int, default=5, help="increments back for --reference incremental (default 5)")
         p.add_argument("--quantities", help=quantity_help)
+        if name == "export-vtk":
+            p.add_argument("--faults", action="store_true", help="also the measured fault traces and horizons as "
+                           "poly-lines beside the points (NAME_faults_N.vtu, NAME_horizons_N.vtu and their .pvd)")
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
         add_reader_options(p)
         p.set_defaults(func=cmd_export_series, series=name)
@@ -214,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vectors", action="store_true", help="displacement vectors")
     p.add_argument("--extension-axes", action="store_true", help="s1 (extension) axes of the strain")
     p.add_argument("--stress-axes", action="store_true", help="sigma_1 axes (needs stress columns)")
+    p.add_argument("--faults", action="store_true", help="the measured fault traces, labelled with dip and throw "
+                   "(cdem-post structure)")
+    p.add_argument("--horizons", action="store_true", help="the measured horizons (tops of layers, cut at faults)")
     p.add_argument("--highlight", metavar="LO-HI", help="highlight layers LO to HI, e.g. 9-12")
     p.add_argument("--band-layers", type=int, default=2, help="pre-growth layers per colour band (default 2)")
     p.add_argument("--dpi", type=int, default=120)
@@ -365,7 +372,7 @@ def cmd_render(args) -> int:
     run = open_from_args(args)
     out = render_png(run, args.out, args.increment, args.color, args.reference, dpi=args.dpi, vectors=args.vectors,
                      extension_axes=args.extension_axes, stress_axes=args.stress_axes, highlight=highlight,
-                     band_layers=args.band_layers)
+                     band_layers=args.band_layers, faults=args.faults, horizons=args.horizons)
     print(os.path.abspath(out))
     return 0
 
@@ -507,13 +514,16 @@ def cmd_export_series(args) -> int:
     from cdem_post.export import to_dump, to_vtk
 
     run = open_from_args(args)
-    write = to_vtk if args.series == "export-vtk" else to_dump
-    res = write(run, args.out, args.increments, args.reference, args.quantities, args.lag,
-                progress=False if args.no_progress else None)
+    progress = False if args.no_progress else None
+    if args.series == "export-vtk":
+        res = to_vtk(run, args.out, args.increments, args.reference, args.quantities, args.lag, progress=progress,
+                     faults=args.faults)
+    else:
+        res = to_dump(run, args.out, args.increments, args.reference, args.quantities, args.lag, progress=progress)
     print(f"{len(res.increments)} increments written ({res.absent} absent element rows left out)"
           + (f"; the collection's times are the {res.time_axis}" if args.series == "export-vtk" else ""),
           file=sys.stderr)
-    for path in res.paths[:1] if args.series == "export-vtk" else res.paths:
+    for path in [p for p in res.paths if p.endswith(".pvd")] if args.series == "export-vtk" else res.paths:
         print(path)
     return 0
 

@@ -219,7 +219,7 @@ class SeriesResult:
 
 
 def to_vtk(run: Run, out_dir, increments="all", reference="total", quantities=None, lag: int = 5,
-           name: str | None = None, progress: bool | None = None) -> SeriesResult:
+           name: str | None = None, progress: bool | None = None, faults: bool = False) -> SeriesResult:
     """One VTK file per increment and a ParaView collection (``.pvd``) of them.
 
     Each ``<name>_<N>.vtu`` (N the increment number; VTK XML unstructured grid, binary, written by
@@ -227,6 +227,12 @@ def to_vtk(run: Run, out_dir, increments="all", reference="total", quantities=No
     :func:`point_data`; ParaView's Glyph filter scales disks by ``radius_m``. ``<name>.pvd`` lists them
     with the times of :func:`collection_times`, so ParaView opens it as an animation. Every file is
     written atomically. Returns what was written.
+
+    With ``faults``, the measured structures (:func:`cdem_post.analysis.structure` over the exported
+    increments, so faults keep their identity) go beside the points: ``<name>_faults_<N>.vtu`` with
+    the fault traces and ``<name>_horizons_<N>.vtu`` with the horizon pieces as poly-lines (VTK
+    unstructured grids of VTK_POLY_LINE cells, as pyevtk writes them; cell data: fault, dip_deg,
+    throw_m, heave_m, active, reverse / horizon, piece), and a ``.pvd`` collection of each.
     """
     from pyevtk.hl import pointsToVTK
 
@@ -251,13 +257,66 @@ def to_vtk(run: Run, out_dir, increments="all", reference="total", quantities=No
                 if os.path.exists(leftover):
                     os.unlink(leftover)
         files.append(final)
+    pvd = _write_pvd(out_dir, name, axis, times, files)
+    extra = _structure_vtk(run, out_dir, name, indices, axis, times, lag) if faults else []
+    return SeriesResult(paths=[pvd, *files, *extra], increments=indices, time_axis=axis, absent=frames.absent)
+
+
+def _write_pvd(out_dir: str, name: str, axis: str, times, files) -> str:
+    """A ParaView collection ``<name>.pvd`` of ``files`` at ``times``; returns its path."""
     rows = "".join(f'    <DataSet timestep="{t:.10g}" group="" part="0" file="{os.path.basename(f)}"/>\n'
                    for t, f in zip(times, files))
     pvd = os.path.join(out_dir, f"{name}.pvd")
     atomic_write(pvd, '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
                       f'  <!-- cdem-post export-vtk: timesteps are the increments\' {axis} -->\n'
                       f"  <Collection>\n{rows}  </Collection>\n</VTKFile>\n")
-    return SeriesResult(paths=[pvd, *files], increments=indices, time_axis=axis, absent=frames.absent)
+    return pvd
+
+
+def _write_polylines(path: str, lines: list[np.ndarray], cell_data: dict[str, np.ndarray]) -> str:
+    """Poly-lines (each an (n, 2) array, m) as a VTK file at ``path`` (atomically); an increment without
+    any gets one degenerate line of a single point at the origin with NaN data, as VTK files cannot be
+    empty."""
+    from pyevtk.hl import polyLinesToVTK
+
+    if not lines:
+        lines = [np.zeros((1, 2))]
+        cell_data = {k: np.full(1, np.nan) for k in cell_data}
+    xy = np.concatenate(lines)
+    tmp = f"{path[:-4]}.{os.getpid()}.tmp"
+    try:
+        written = polyLinesToVTK(tmp, np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]),
+                                 np.zeros(len(xy)), pointsPerLine=np.array([len(v) for v in lines], np.int64),
+                                 cellData={k: np.ascontiguousarray(v, dtype=np.float64) for k, v in cell_data.items()})
+        os.replace(written, path)
+    finally:
+        for leftover in (tmp, tmp + ".vtu"):
+            if os.path.exists(leftover):
+                os.unlink(leftover)
+    return path
+
+
+def _structure_vtk(run: Run, out_dir: str, name: str, indices, axis: str, times, lag: int) -> list[str]:
+    """The fault traces and horizons of the exported increments as poly-line files and collections."""
+    from cdem_post.analysis.structures import structure
+
+    res = structure(run, ",".join(str(i) for i in indices), lag, progress=False)
+    fault_files, horizon_files = [], []
+    for i in indices:
+        number = run[i].number
+        f = res.faults[res.faults["increment"] == i]
+        fault_files.append(_write_polylines(
+            os.path.join(out_dir, f"{name}_faults_{number}.vtu"), [np.asarray(g.coords) for g in f["geometry"]],
+            {"fault": f["fault"].to_numpy(), "dip_deg": f["dip_deg"].to_numpy(), "throw_m": f["throw_m"].to_numpy(),
+             "heave_m": f["heave_m"].to_numpy(), "active": f["active"].to_numpy(float),
+             "reverse": (f["sense"] == "reverse").to_numpy(float)}))
+        h = res.horizons[res.horizons["increment"] == i]
+        groups = list(h.groupby(["horizon", "piece"], sort=True))
+        horizon_files.append(_write_polylines(
+            os.path.join(out_dir, f"{name}_horizons_{number}.vtu"), [g[["x_m", "y_m"]].to_numpy() for _, g in groups],
+            {"horizon": np.array([k[0] for k, _ in groups], float), "piece": np.array([k[1] for k, _ in groups], float)}))
+    return [_write_pvd(out_dir, f"{name}_faults", axis, times, fault_files),
+            _write_pvd(out_dir, f"{name}_horizons", axis, times, horizon_files), *fault_files, *horizon_files]
 
 
 def _selection(run: Run, increments) -> list[int]:

@@ -22,7 +22,8 @@ Per increment, on the free elements present (lengths in metres, angles in degree
   Throw and heave are the vertical and horizontal separation of each horizon it cuts, between the
   two cut-offs (the horizon pieces' ends on either side, extended by a line fitted over their last
   ``extrapolation_r``·r to the fault trace); the fault's ``throw_m`` and ``heave_m`` are those of
-  the horizon with the largest throw. Without horizons they come from the walls' relative
+  the horizon with the largest throw (after a running median over three consecutive horizons,
+  :func:`fault_throw`). Without horizons they come from the walls' relative
   displacement (``throw_from`` says which). A fault is active when incremental γmax along it is
   localised (above the incremental field's localisation level).
 - **Identity through time**: a fault at one increment is the same fault as one seen at one of the
@@ -485,9 +486,8 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
         for c in cuts:
             offsets.append({"fault_ref": f, **c})
         if cuts:
-            biggest = max(cuts, key=lambda c: c["throw_m"])
-            f.row.update(throw_m=biggest["throw_m"], heave_m=biggest["heave_m"], throw_from="horizons",
-                         horizons_cut=len(cuts))
+            throw, heave = fault_throw(cuts)
+            f.row.update(throw_m=throw, heave_m=heave, throw_from="horizons", horizons_cut=len(cuts))
         else:
             f.row.update(throw_m=f.row["slip_throw_m"], heave_m=f.row["slip_heave_m"], throw_from="displacement",
                          horizons_cut=0)
@@ -531,6 +531,33 @@ def _folds(pieces, r: float, rules: StructureRules) -> list[dict]:
     return out
 
 
+def fault_throw(cuts: list[dict]) -> tuple[float, float]:
+    """A fault's (throw, heave) in metres from its horizons' (``cuts``: dicts with ``horizon``,
+    ``throw_m``, ``heave_m``): the largest throw of the profile of throw against horizon after a running
+    median over three consecutive horizons (one bad cut-off does not make the maximum), and the heave
+    of the same horizon in the same way."""
+    rows = sorted(cuts, key=lambda c: c["horizon"])
+    throw = ndi.median_filter(np.array([c["throw_m"] for c in rows]), size=3, mode="mirror")
+    heave = ndi.median_filter(np.array([c["heave_m"] for c in rows]), size=3, mode="mirror")
+    k = int(np.argmax(throw))
+    return float(throw[k]), float(heave[k])
+
+
+def wedge_angles(surface_xy, base_xy, back_x: float, front_x: float) -> tuple[float, float]:
+    """(α, β) in degrees: the slope of the line fitted to the surface between the backstop ``back_x``
+    and the deformation front ``front_x`` and the dip of the base there, each positive when it closes
+    the wedge towards the front (the surface falling towards the front, the base dipping towards the
+    backstop); the taper is α + β."""
+    towards = 1.0 if front_x >= back_x else -1.0
+    lo, hi = sorted((back_x, front_x))
+
+    def between(xy):
+        xy = np.asarray(xy)
+        return xy[(xy[:, 0] >= lo) & (xy[:, 0] <= hi)]
+
+    return -towards * _slope_deg(between(surface_xy)), towards * _slope_deg(between(base_xy))
+
+
 def _slope_deg(xy) -> float:
     """Slope (degrees, signed: + rising towards +x) of the least-squares line y(x) through points."""
     if len(xy) < 2 or np.ptp(xy[:, 0]) == 0:
@@ -562,15 +589,8 @@ def _summary(run, i, k_total, found, pieces, surface, folds, r, rules, free, ux)
         cur = run[i]
         x, y, rad = cur.x, cur.y, cur.radius
         back = float(np.min(x[free]) if transport > 0 else np.max(x[free]))
-        lo, hi = sorted((back, front))
-        wedge = surface[(surface[:, 0] >= lo) & (surface[:, 0] <= hi)]
         xs, bottom, _, _ = envelope(x, y, rad, free, "bottom", spacing_m=0.5 * r)
-        base = np.column_stack([xs, bottom])
-        base = base[(base[:, 0] >= lo) & (base[:, 0] <= hi)]
-        # both angles positive when they close the wedge towards the front: the surface falling and the
-        # base rising towards the front (i.e. dipping towards the backstop)
-        alpha = -transport * _slope_deg(wedge)
-        beta = transport * _slope_deg(base)
+        alpha, beta = wedge_angles(surface, np.column_stack([xs, bottom]), back, front)
         out.update(wedge_surface_slope_deg=alpha, base_dip_deg=beta, taper_deg=alpha + beta)
     # graben
     out.update(graben_width_m=np.nan, graben_depth_m=np.nan, graben_floor_y_m=np.nan)
@@ -684,7 +704,7 @@ def structure(run: Run, increment="last", lag: int = DEFAULT_LAG, rules: Structu
     if lag < 1:
         raise CdemInputError(f"lag {lag}: expected at least 1 increment")
     if len(run) == 0:
-        raise CdemInputError("the run has no increments")
+        raise CdemInputError(f"{run.path}: no increments (is it a run folder, a store or a displacement table?)")
     if isinstance(increment, (int, np.integer)):
         indices = [resolve_index(run, int(increment))]
     else:

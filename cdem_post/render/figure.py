@@ -60,7 +60,8 @@ def element_colors(run: Run, inc, color: str = "layer", reference="total", norm=
 
 def draw_increment(ax, run: Run, current=-1, color: str = "layer", reference="total", vectors: bool = False,
                    extension_axes: bool = False, stress_axes: bool = False, highlight=None, band_layers: int = 2,
-                   norm=None, with_scale_bar: bool = True) -> Scene:
+                   norm=None, with_scale_bar: bool = True, faults: bool = False, horizons: bool = False,
+                   structure=None) -> Scene:
     """Draw increment ``current`` of ``run`` on ``ax`` (elements, overlays, counter, scale bar).
 
     Parameters
@@ -69,6 +70,10 @@ def draw_increment(ax, run: Run, current=-1, color: str = "layer", reference="to
     reference : reference for displacement/strain/uplift ("total", "incremental" or an index)
     vectors, extension_axes, stress_axes : overlays (displacement vectors at true length; s1 axes
         of the strain; σ1 axes of the stress)
+    faults, horizons : the measured structures (:func:`cdem_post.analysis.structure`): fault traces
+        labelled with identity, dip and throw; the horizons and their pieces
+    structure : a :class:`~cdem_post.analysis.structures.Structure` that holds this increment, to draw
+        instead of measuring it again
     norm : a fixed colour normalisation (animations keep one for all frames)
     """
     i = resolve_index(run, current)
@@ -101,6 +106,15 @@ def draw_increment(ax, run: Run, current=-1, color: str = "layer", reference="to
         ref = np.nanpercentile(diff, 95) if np.isfinite(diff).any() else 1.0
         length = 2 * inc.radius * np.clip(diff / ref, 0.15, 1.0)
         overlays.append(el.draw_axes(ax, inc.x, inc.y, st["sigma_1_angle_deg"].to_numpy(), length, color="navy"))
+    if faults or horizons:
+        from cdem_post.analysis.structures import structure as measure
+        from cdem_post.render.structures import draw_faults, draw_horizons
+
+        found = (structure or measure(run, i)).at(i)
+        if horizons:
+            overlays += draw_horizons(ax, found.horizons, color="k" if color == "layer" else "w")
+        if faults:
+            overlays += draw_faults(ax, found.faults)
     if with_scale_bar:
         overlays.append(el.scale_bar(ax))
     counter = el.draw_counter(ax, el.counter_text(inc, params))

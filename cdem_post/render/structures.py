@@ -48,6 +48,25 @@ def draw_horizons(ax, horizons, color="k", linewidth: float = 0.9):
     return [lc]
 
 
+def plot_throw_history(ax, result, x: str = "displacement_m"):
+    """Each fault's throw (m) against the boundary displacement (or increment, when the run does not
+    give displacements) as lines with markers, one per fault identity; returns the lines."""
+    faults = result.faults
+    if len(faults) == 0 or faults[x].isna().all():
+        x = "increment"
+    lines = []
+    for fid, g in faults.groupby("fault"):
+        g = g.sort_values("increment")
+        (line,) = ax.plot(g[x].astype(float), g["throw_m"], "o-", ms=3, label=f"F{int(fid)}")
+        lines.append(line)
+    ax.set_xlabel("boundary displacement (m)" if x == "displacement_m" else "increment")
+    ax.set_ylabel("throw (m)")
+    if lines:
+        ax.legend(fontsize=8, ncol=max(1, len(lines) // 8 + 1))
+    ax.grid(alpha=0.3)
+    return lines
+
+
 def draw_structure(ax, result, horizons: bool = True, labels: bool = True):
     """Faults (and horizons) of one increment's :class:`~cdem_post.analysis.structures.Structure`."""
     artists = draw_horizons(ax, result.horizons) if horizons else []

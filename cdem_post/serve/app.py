@@ -9,7 +9,8 @@ Layout: a table of the served runs (status, increments, elements, displacement, 
 minute, ETA, error) — select one run to view it, several to compare them side by side (one figure
 each, linked pan/zoom, one slider linked by increment or by displacement); the colour choice
 (cdem's layer bands, displacement, γmax, uplift, σ1; total or incremental); slider, play/pause,
-rewind; a counter; a Stop button for a running run (it writes the engine's stop request). The
+rewind; a counter; a "faults" toggle that draws the measured fault traces (cdem-post structure),
+labelled with identity, dip and throw; a Stop button for a running run (it writes the engine's stop request). The
 session follows the newest increment while its slider is at the end; new increments are picked up
 from the registry (imported once, by the server's thread) within the poll interval.
 """
@@ -33,6 +34,25 @@ def rgba_uint32(rgba: np.ndarray) -> np.ndarray:
     """RGBA floats (n, 4) in 0..1 → Bokeh's packed 0xRRGGBBAA colours (sent as one binary array)."""
     c = np.clip(np.round(np.asarray(rgba) * 255), 0, 255).astype(np.uint32)
     return (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]
+
+
+def fault_data(run, index: int) -> tuple[dict, dict]:
+    """(traces, labels): the measured faults of one increment as Bokeh multi-line columns (xs, ys,
+    colour: cyan active, grey inactive) and label columns (x, y, text) at their tops."""
+    from cdem_post.analysis.structures import structure
+    from cdem_post.render.structures import FAULT_COLOR, INACTIVE_COLOR, fault_label
+
+    faults = structure(run, index).faults
+    xs, ys, colors, lx, ly, text = [], [], [], [], [], []
+    for _, f in faults.iterrows():
+        xy = np.asarray(f["geometry"].coords)
+        xs.append(xy[:, 0])
+        ys.append(xy[:, 1])
+        colors.append(FAULT_COLOR if f["active"] else INACTIVE_COLOR)
+        lx.append(float(xy[0, 0]))
+        ly.append(float(xy[0, 1]))
+        text.append(fault_label(f))
+    return {"xs": xs, "ys": ys, "color": colors}, {"x": lx, "y": ly, "text": text}
 
 
 def element_data(run, index: int, color: str, reference: str, norm=None) -> dict[str, np.ndarray]:
@@ -74,6 +94,7 @@ def make_document(doc, registry, backend: str = "webgl") -> None:
     play = Toggle(label="play", width=80, name="play")
     rewind = Button(label="rewind", width=90, name="rewind")
     stop = Button(label="stop run", button_type="danger", width=100, name="stop", disabled=True)
+    show_faults = Toggle(label="faults", width=80, name="faults")
     counter = Div(text="", width=760, name="counter")
     message = Div(text="", width=760, name="message")
     x_range, y_range = Range1d(0, 1), Range1d(0, 1)
@@ -81,6 +102,9 @@ def make_document(doc, registry, backend: str = "webgl") -> None:
     # one source per panel slot for the whole session: rebuilding the panels keeps their names unique
     pool = [ColumnDataSource({"x": [], "y": [], "r": [], "color": np.zeros(0, np.uint32)}, name=f"elements-{k}")
             for k in range(MAX_PANELS)]
+    fault_pool = [(ColumnDataSource({"xs": [], "ys": [], "color": []}, name=f"faults-{k}"),
+                   ColumnDataSource({"x": [], "y": [], "text": []}, name=f"fault-labels-{k}")) for k in range(MAX_PANELS)]
+    fault_cache: dict = {}
     state = {"names": [], "versions": {}, "sources": [], "follow": True, "ranged": False}
 
     def selected_names() -> list[str]:
@@ -112,6 +136,11 @@ def make_document(doc, registry, backend: str = "webgl") -> None:
                          tools="pan,wheel_zoom,box_zoom,reset,save", active_scroll="wheel_zoom",
                          x_axis_label="x (m)", y_axis_label="y (m)" if k == 0 else None)
             fig.circle(x="x", y="y", radius="r", fill_color="color", line_color=None, source=src)
+            traces, labels = fault_pool[k]
+            fig.multi_line(xs="xs", ys="ys", line_color="black", line_width=5, source=traces)
+            fig.multi_line(xs="xs", ys="ys", line_color="color", line_width=3, source=traces)
+            fig.text(x="x", y="y", text="text", source=labels, text_font_size="9pt", x_offset=4, y_offset=-6,
+                     background_fill_color="white", background_fill_alpha=0.8)
             state["sources"].append(src)
             figs.append(fig)
         panels.children = figs
@@ -153,6 +182,16 @@ def make_document(doc, registry, backend: str = "webgl") -> None:
                 else:
                     src.data = new
                 texts.append(el.counter_text(r[i], r.parameters) + f"  ·  {src.data['x'].size:,} elements drawn")
+            for (traces, labels), name, r, i in zip(fault_pool, state["names"], runs, frames):
+                if show_faults.active:
+                    key = (name, registry.row(name).version, i)
+                    if key not in fault_cache:
+                        if len(fault_cache) > 64:
+                            fault_cache.clear()
+                        fault_cache[key] = fault_data(r, i)
+                    traces.data, labels.data = fault_cache[key]
+                elif traces.data["xs"]:
+                    traces.data, labels.data = {"xs": [], "ys": [], "color": []}, {"x": [], "y": [], "text": []}
             message.text = ""
         except Exception as exc:  # a quantity that cannot be computed (no stress columns, ...)
             message.text = f"<b>cannot draw {color.value}:</b> {exc}"
@@ -220,6 +259,7 @@ def make_document(doc, registry, backend: str = "webgl") -> None:
     color.on_change("value", lambda attr, old, new: redraw())
     reference.on_change("active", lambda attr, old, new: redraw())
     link.on_change("active", lambda attr, old, new: redraw())
+    show_faults.on_change("active", lambda attr, old, new: redraw())
     table_src.selected.on_change("indices", lambda attr, old, new: build_panels())
     doc.add_periodic_callback(poll, SESSION_POLL_MS)
     # and at once when the registry imports something (the callback runs on this document's loop)
@@ -229,7 +269,7 @@ def make_document(doc, registry, backend: str = "webgl") -> None:
     registry.subscribe(wake)
     doc.on_session_destroyed(lambda ctx: registry.unsubscribe(wake))
     doc.add_periodic_callback(on_play, PLAY_MS)
-    controls = row(color, reference, link)
+    controls = row(color, reference, link, show_faults)
     player = row(rewind, play, slider, stop)
     doc.add_root(column(Div(text="<h3 style='margin:4px 0'>cdem-post serve</h3>"), table, controls, player, counter,
                         message, panels))

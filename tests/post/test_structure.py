@@ -1,0 +1,285 @@
+"""The structure analysis: horizons, faults, their measures and history, the wedge, graben and fold
+figures, and its faces (CLI, render overlay, VTK poly-lines, report)."""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import cdem_post
+from cdem_engine.synthetic import SyntheticFault, compare_faults, expected_faults, write_synthetic
+from cdem_post.analysis import faults as fl
+from cdem_post.analysis import structures as st
+from cdem_post.analysis.structures import structure
+from cdem_post.cli import main
+
+#: the validated configuration of docs/STRUCTURE.md: 10 x 5 km, elements of 25-62.5 m (half radii at
+#: 1000 m), 1 km of fault displacement in 4 increments
+SIZE = dict(width_m=10_000.0, height_m=5_000.0, unit_scaling_m=500.0, increments=4, display_interval_m=250.0)
+CASES = {
+    "normal-45-zoned": SyntheticFault(kind="normal", fault_dip_deg=45.0, fault_x_m=5500.0, zone_m=150.0, **SIZE),
+    "normal-70-sharp": SyntheticFault(kind="normal", fault_dip_deg=70.0, zone_m=0.0, **SIZE),
+    "reverse-sharp": SyntheticFault(kind="reverse", zone_m=0.0, **SIZE),
+    "graben-sharp": SyntheticFault(kind="graben", zone_m=0.0, **SIZE),
+    "listric-sharp": SyntheticFault(kind="listric", zone_m=0.0, **SIZE),
+}
+DIAMETER = 2 * 0.125 * SIZE["unit_scaling_m"]
+
+
+@pytest.fixture(scope="module")
+def synthetic_runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("structure")
+    out = {}
+    for name, p in CASES.items():
+        write_synthetic(root / name, p)
+        out[name] = (cdem_post.open(root / name), p)
+    return out
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_synthetic_faults_are_measured_within_the_tolerances(synthetic_runs, name):
+    run, p = synthetic_runs[name]
+    res = structure(run)
+    expected = expected_faults(p)
+    checks = compare_faults(res.faults, res.offsets, expected)
+    assert all(c["found"] for c in checks)
+    for c in checks:
+        assert c["sense"] == c["expected_sense"]
+        assert abs(c["dip_deg"] - c["expected_dip_deg"]) <= 3.0
+        assert abs(c["throw_m"] - c["expected_throw_m"]) <= 0.10 * c["expected_throw_m"]
+        assert c["horizon_throw_error"] <= 0.10  # median over the horizons it cuts
+        if p.kind != "listric":  # a listric fault's heave changes from horizon to horizon (per horizon above)
+            assert abs(c["heave_m"] - c["expected_heave_m"]) <= 0.10 * c["expected_heave_m"]
+        assert c["top_error_m"] <= 2 * DIAMETER
+    # no spurious fault longer than 1 km
+    matched = {c["fault"] for c in checks}
+    assert (res.faults.loc[~res.faults["fault"].isin(matched), "length_m"] <= 1000.0).all()
+
+
+def test_a_listric_fault_flattens_with_depth(synthetic_runs):
+    run, p = synthetic_runs["listric-sharp"]
+    (c,) = compare_faults(*(lambda r: (r.faults, r.offsets))(structure(run)), expected_faults(p))
+    assert c["dip_top_deg"] - c["dip_base_deg"] > 15.0
+    assert abs(c["dip_top_deg"] - c["expected_dip_top_deg"]) <= 3.0
+    assert abs(c["dip_base_deg"] - c["expected_dip_base_deg"]) <= 5.0
+
+
+def test_a_horizon_cut_by_a_fault_is_two_pieces_and_the_graben_is_measured(synthetic_runs):
+    run, p = synthetic_runs["graben-sharp"]
+    res = structure(run)
+    h = res.horizons
+    pieces = h[h["horizon"] == 20].groupby("piece")
+    assert pieces.ngroups == 3  # two footwalls and the keystone
+    for _, g in pieces:
+        assert np.all(np.diff(g["x_m"]) > -100)  # ordered left to right (a little back and forth at the pixels)
+    row = res.structure.iloc[-1]
+    d = p.display_interval_m * p.increments
+    assert row["regime"] == "extension"
+    assert row["graben_width_m"] == pytest.approx(p.graben_width_m, abs=2 * DIAMETER)
+    assert row["graben_depth_m"] == pytest.approx(d * np.sin(np.radians(p.fault_dip_deg)), rel=0.15)
+
+
+def test_fault_identity_follows_through_time(synthetic_runs):
+    run, p = synthetic_runs["normal-70-sharp"]
+    res = structure(run, "all")
+    hist = res.fault_history
+    assert len(hist) == 1
+    h = hist.iloc[0]
+    assert h["nucleated"] == 2  # the first increment with fault displacement
+    assert h["last_active"] == len(run) - 1 and h["active_at_end"]
+    f = res.faults.sort_values("increment")
+    assert (np.diff(f["throw_m"]) > 0).all()  # the throw grows with the displacement
+    assert f["throw_m"].iloc[-1] == pytest.approx(
+        p.display_interval_m * p.increments * np.sin(np.radians(p.fault_dip_deg)), rel=0.1)
+
+
+def _fault(xy, throw=100.0):
+    return st._Fault(np.asarray(xy, float), "total", {"throw_m": throw})
+
+
+def _snapshot(index, traces):
+    return st._Snapshot(index, [_fault(t) for t in traces], [], [], np.zeros((0, 2)), [], {})
+
+
+def test_tracking_a_merge_keeps_the_older_fault_and_a_split_continues_as_the_longer():
+    r = 50.0
+    left = [[0, 2000], [0, 1000]]
+    right = [[600, 2000], [600, 1000]]
+    joined = [[0, 2000], [0, 1000], [300, 500], [600, 1000], [600, 2000]]
+    snaps = [_snapshot(0, [left]), _snapshot(1, [left, right]), _snapshot(2, [joined]),
+             _snapshot(3, [left, [[600, 2000], [600, 1600]]])]
+    snaps = [st._Snapshot(s.index, [_fault(st._dense(f.xy, r)) for f in s.faults], [], [], s.surface, [], {})
+             for s in snaps]
+    ids, history = st._track(snaps, r, st.StructureRules())
+    assert ids[0] == [1] and ids[1] == [1, 2]
+    assert ids[2] == [1]  # the merged fault is the older one
+    assert history[2]["merged_into"] == 1
+    assert ids[3][0] == 1  # the longer piece continues
+    assert ids[3][1] == 3 and history[3]["split_from"] == 1
+
+
+def test_dips_of_known_lines():
+    t = np.linspace(0, 1000, 50)
+    line = np.column_stack([t * np.cos(np.radians(35)), -t * np.sin(np.radians(35))])
+    assert fl.dip_of(line) == pytest.approx(35.0)
+    assert fl.mean_dip(line) == pytest.approx(35.0)
+    bent = np.vstack([[0, 0], [100, -100], [100 + 100 * np.sqrt(3), -200]])  # 45° then 30°
+    assert fl.mean_dip(bent) == pytest.approx((45 * np.sqrt(2) + 30 * 2) / (np.sqrt(2) + 2))
+    assert fl.polyline_length(bent) == pytest.approx(100 * np.sqrt(2) + 200)
+    t, n = fl.wall_normals(line)
+    np.testing.assert_allclose(t[0], [np.cos(np.radians(35)), -np.sin(np.radians(35))])
+    assert n[0, 1] > 0 and abs(np.dot(t[0], n[0])) < 1e-12
+
+
+def test_cut_offs_of_a_horizon_offset_by_a_known_throw():
+    dip, throw = np.radians(60.0), 400.0
+    r = 50.0
+    # a fault dipping towards +x through (0, 0); the hanging wall's horizon 400 m lower
+    ys = np.linspace(1500, -1000, 200)  # top first
+    fault = _fault(np.column_stack([-ys / np.tan(dip), ys]))
+    x_fw = np.linspace(-3000, -200, 100)
+    x_hw = np.linspace(throw / np.tan(dip) + 200, 3000, 100)
+    pieces = [(7, np.column_stack([x_fw, np.full(100, 0.0)])), (7, np.column_stack([x_hw, np.full(100, -throw)]))]
+    (cut,) = st._cutoffs(fault, pieces, r, st.StructureRules())
+    assert cut["horizon"] == 7
+    assert cut["throw_m"] == pytest.approx(throw, abs=1.0)
+    assert cut["heave_m"] == pytest.approx(throw / np.tan(dip), abs=2.0)
+    assert cut["y_footwall_m"] == pytest.approx(0.0, abs=1.0)
+    assert st.fault_throw([{"horizon": k, "throw_m": v, "heave_m": v / 2} for k, v in enumerate([10, 90, 100, 110, 500])]) \
+        == (110.0, 55.0)  # one absurd cut-off does not make the maximum
+
+
+def test_a_wedge_of_known_slopes():
+    alpha, beta = 6.0, 4.0
+    x = np.linspace(0, 20_000, 200)
+    surface = np.column_stack([x, 3000 - x * np.tan(np.radians(alpha))])  # falling towards the front at +x
+    base = np.column_stack([x, x * np.tan(np.radians(beta))])  # dipping towards the backstop at x = 0
+    a, b = st.wedge_angles(surface, base, 0.0, 20_000.0)
+    assert a == pytest.approx(alpha) and b == pytest.approx(beta)
+    mirrored = st.wedge_angles(surface * [-1, 1], base * [-1, 1], 0.0, -20_000.0)
+    assert mirrored == pytest.approx((alpha, beta))
+
+
+def test_the_steepest_limb_and_relief_of_a_monocline():
+    r = 50.0
+    x = np.linspace(0, 10_000, 1001)
+    limb = np.clip((x - 4000) * np.tan(np.radians(30)), 0, 2000 * np.tan(np.radians(30)))
+    (fold,) = st._folds([(12, np.column_stack([x, 1000 + limb]))], r, st.StructureRules())
+    assert fold["steepest_limb_dip_deg"] == pytest.approx(30.0, abs=0.5)
+    assert fold["relief_m"] == pytest.approx(2000 * np.tan(np.radians(30)))
+    assert 4000 < fold["x_steepest_limb_m"] < 6000
+
+
+def test_no_deformation_gives_empty_tables(synthetic_runs):
+    run, _ = synthetic_runs["normal-70-sharp"]
+    res = structure(run, 0)
+    assert len(res.faults) == 0 and len(res.offsets) == 0
+    assert list(res.faults.columns[:len(st.FAULT_COLUMNS)]) == list(st.FAULT_COLUMNS)
+    assert res.structure.iloc[0]["regime"] == "none"
+    assert len(res.horizons) > 0  # the horizons are there
+
+
+def test_a_run_without_layer_numbers_still_gets_its_faults(synthetic_runs):
+    run, p = synthetic_runs["normal-70-sharp"]
+    increments = [{"x": inc.x, "y": inc.y, "radius": inc.radius, "layer": np.where(inc.is_wall, 0, 1)}
+                  for inc in (run[0], run[1], run[-1])]
+    plain = cdem_post.from_arrays(increments, {"equilibration_increment": 1})
+    res = structure(plain)
+    assert len(res.horizons) == 0 and any("no horizons" in n for n in res.notes)
+    assert len(res.faults) == 1
+    f = res.faults.iloc[0]
+    assert f["throw_from"] == "displacement"
+    assert f["dip_deg"] == pytest.approx(p.fault_dip_deg, abs=3)
+
+
+def test_cli_writes_the_tables(synthetic_runs, tmp_path, capsys):
+    run, _ = synthetic_runs["graben-sharp"]
+    out = tmp_path / "st"
+    assert main(["structure", run.path, "--increment", "all", "--out", str(out), "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "graben width" in printed and "fault" in printed
+    faults = pd.read_csv(out / "faults.csv")
+    need = ["increment", "fault", "x_top_m", "y_top_m", "x_base_m", "y_base_m", "length_m", "dip_deg", "dip_top_deg",
+            "dip_base_deg", "dips_towards", "sense", "throw_m", "heave_m", "active"]
+    assert set(need) <= set(faults.columns)
+    assert set(faults.loc[faults["increment"] == len(run) - 1, "dips_towards"]) == {"+x", "-x"}
+    assert {"fault", "nucleated", "last_active", "final_throw_m"} <= set(pd.read_csv(out / "fault_history.csv"))
+    assert list(pd.read_csv(out / "horizons.csv").columns[:5]) == ["increment", "horizon", "piece", "x_m", "y_m"]
+    summary = pd.read_csv(out / "structure.csv")
+    assert len(summary) == len(run) and {"graben_width_m", "taper_deg", "thrusts", "surface_slope_deg"} <= set(summary)
+
+
+def test_cli_bad_input_exits_2(synthetic_runs, tmp_path, capsys):
+    run, _ = synthetic_runs["graben-sharp"]
+    assert main(["structure", run.path, "--increment", "99", "--out", str(tmp_path / "a")]) == 2
+    assert "99" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["structure", str(tmp_path / "empty"), "--out", str(tmp_path / "b")]) == 2
+    assert "increments" in capsys.readouterr().err
+    assert main(["structure", run.path, "--lag", "0", "--out", str(tmp_path / "c")]) == 2
+
+
+def test_render_draws_the_trace_where_the_fault_is(synthetic_runs):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from cdem_post.render.figure import draw_increment
+    from cdem_post.render.structures import FAULT_COLOR
+
+    run, p = synthetic_runs["normal-70-sharp"]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = Figure(figsize=(8, 4), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    draw_increment(ax, run, -1, "layer", faults=True)
+    fig.canvas.draw()
+    image = np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int)
+    cyan = np.array([int(FAULT_COLOR[k:k + 2], 16) for k in (1, 3, 5)])
+    # the fault's mid-height point (it dips 70° towards +x through (fault_x, 0)); the hanging wall
+    # slid by the displacement, so take the footwall's side of the plane, which did not move
+    y = 2000.0
+    x = p.fault_x_m - y / np.tan(np.radians(p.fault_dip_deg))
+    px, py = ax.transData.transform((x, y))
+    row, col = int(round(image.shape[0] - py)), int(round(px))
+    patch = image[row - 6:row + 7, col - 6:col + 7].reshape(-1, 3)
+    assert (np.abs(patch - cyan).sum(axis=1) < 60).any()
+    far = image[row - 6:row + 7, col + 60:col + 73].reshape(-1, 3)  # 60 px into the hanging wall: no trace
+    assert not (np.abs(far - cyan).sum(axis=1) < 60).any()
+
+
+def test_export_vtk_writes_the_traces_and_horizons(synthetic_runs, tmp_path):
+    run, _ = synthetic_runs["graben-sharp"]
+    assert main(["export-vtk", run.path, "--out", str(tmp_path / "vtk"), "--increments", "1-last", "--faults",
+                 "--no-progress"]) == 0
+    name = run.path.rstrip("/").split("/")[-1]
+    head = (tmp_path / "vtk" / f"{name}_faults_{run[-1].number}.vtu").read_bytes().split(b"<AppendedData")[0].decode()
+    assert re.search(r'NumberOfCells="(\d+)"', head).group(1) == "2"  # the graben's two faults
+    assert 'Name="throw_m"' in head and 'Name="dip_deg"' in head
+    pvd = ET.parse(tmp_path / "vtk" / f"{name}_horizons.pvd").getroot()
+    assert len(pvd.findall(".//DataSet")) == len(run) - 1
+
+
+def test_report_has_a_structure_section(synthetic_runs, tmp_path):
+    run, _ = synthetic_runs["normal-70-sharp"]
+    from cdem_post.report import make_report
+
+    make_report(run, tmp_path / "rep", animation=False)
+    page = (tmp_path / "rep" / "index.html").read_text()
+    assert "<h2>Structures</h2>" in page and "faults.png" in page and "throw.png" in page
+    assert (tmp_path / "rep" / "structure" / "faults.csv").exists()
+
+
+def test_serve_fault_layer_holds_the_traces(synthetic_runs):
+    from cdem_post.serve.app import fault_data
+
+    run, _ = synthetic_runs["graben-sharp"]
+    traces, labels = fault_data(run, len(run) - 1)
+    assert len(traces["xs"]) == 2 and len(labels["text"]) == 2
+    assert all(t.startswith("F") and "°" in t for t in labels["text"])
