@@ -180,6 +180,7 @@ class Run(Sequence):
         self._cache: OrderedDict[int, RawIncrement] = OrderedDict()
         self._cache_size = cache_size
         self._maps: dict[int, np.ndarray | None] = {}
+        self._row_counts: dict[int, int] = {}  # increments parsed once: their row counts, for check_pair
         self._frames: list[FrameInfo] = []
         self._stored = 0
         self._params: dict | None = None
@@ -232,6 +233,8 @@ class Run(Sequence):
             del self._cache[i]
         for i in [k for k in self._maps if k >= same]:
             del self._maps[i]
+        for i in [k for k in self._row_counts if k >= same]:
+            del self._row_counts[i]
         self._frames = frames
         self._stored = stored
         self._params = None
@@ -307,7 +310,9 @@ class Run(Sequence):
         i = self._index(i)
         if i < self._stored:
             return int(self._store.entries[i]["shape"][0])
-        return int(self.raw(i).values.shape[0])
+        if i not in self._row_counts:
+            self._row_counts[i] = int(self.raw(i).values.shape[0])
+        return self._row_counts[i]
 
     def __getitem__(self, i):
         if isinstance(i, slice):

@@ -126,14 +126,14 @@ def zones(field, solid, level: float, rules: FaultRules) -> np.ndarray:
     return apply_hysteresis_threshold(f, level, rules.peak_factor * level)
 
 
-def skeleton_traces(field, solid, zone, level: float, r_px: float, rules: FaultRules) -> list[np.ndarray]:
+def skeleton_traces(field, depth_px, zone, level: float, r_px: float, rules: FaultRules) -> list[np.ndarray]:
     """Rules 3 and 4: the traces of the zones' ridges, each an (n, 2) array of (row, col) pixels.
 
-    ``solid``: the model's pixels, its voids included (:attr:`ElementGrid.inside`)."""
+    ``depth_px``: each pixel's distance (pixels) to the outside of the model (0 outside)."""
     import skan
     from skimage.morphology import remove_small_holes, skeletonize
 
-    inside = ndi.binary_erosion(solid, iterations=max(int(round(rules.edge_r * r_px)), 1)) & zone
+    inside = (depth_px > max(rules.edge_r * r_px, 1.0)) & zone
     ridge = _ridge(np.log(np.where(np.isfinite(field) & (field > 0), field, 1e-300)), inside, np.log(level))
     # join ridge pixels up to about 2 r apart (a void or a kink breaks a ridge), then thin the band again
     reach = max(int(round(rules.bridge_r * r_px)), 1)

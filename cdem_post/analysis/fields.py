@@ -77,8 +77,11 @@ class ElementGrid:
 
     @cached_property
     def inside(self) -> np.ndarray:
-        """True inside the model: covered by an element, or a void that elements surround."""
-        return ndi.binary_fill_holes(self.solid)
+        """True inside the model: covered by an element, or a void that elements surround (the empty
+        regions that do not reach the grid's border; the grid has a margin of empty pixels)."""
+        empty, _ = ndi.label(~self.solid)
+        edge = np.unique(np.concatenate([empty[0], empty[-1], empty[:, 0], empty[:, -1]]))
+        return ~np.isin(empty, edge[edge > 0])
 
     def to_xy(self, rows, cols):
         """Metres of (fractional) pixel coordinates: row i, column j is the centre of pixel (i, j)."""

@@ -72,7 +72,7 @@ class StructureRules:
     """
 
     faults: fl.FaultRules = field(default_factory=fl.FaultRules)
-    pixel_r: float = 1 / 3
+    pixel_r: float = 0.5
     dilate_r: float = 0.5
     horizon_smoothing_r: float = 1.0
     min_piece_r: float = 4.0
@@ -360,7 +360,8 @@ def _width(field, grid: ElementGrid, points, normals, r: float) -> float:
     centre = grid.sample(field, *points.T)
     width = np.zeros(len(points))
     for sign in (-1.0, 1.0):
-        samples = np.stack([grid.sample(field, *(points + sign * o * normals).T) for o in offsets], axis=1)
+        at = points[:, None, :] + sign * offsets[None, :, None] * normals[:, None, :]  # (points, offsets, 2)
+        samples = grid.sample(field, at[..., 0].ravel(), at[..., 1].ravel()).reshape(len(points), len(offsets))
         below = ~(samples > 0.5 * centre[:, None])  # NaN (outside the model) ends the zone too
         first = np.where(below.any(axis=1), below.argmax(axis=1), len(offsets) - 1)
         width += offsets[first]
@@ -450,15 +451,17 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
     fields = {"gamma_total": grid.smooth(_gamma(run, i, k_total, fr.gamma_cap), sigma),
               "ux": grid.smooth(ux, sigma), "uy": grid.smooth(uy, sigma)}
     solid = grid.inside
-    fields["air_distance"] = ndi.distance_transform_edt(solid) * grid.pixel_m
+    depth_px = ndi.distance_transform_edt(solid)
+    fields["air_distance"] = depth_px * grid.pixel_m
     r_px = r / grid.pixel_m
     level = fl.localised_level(fields["gamma_total"], solid, fr)
-    candidates = [(t, "total") for t in _traces(fields["gamma_total"], solid, level, r_px, fr)]
+    candidates = [(t, "total") for t in _traces(fields["gamma_total"], solid, depth_px, level, r_px, fr)]
     level_inc = np.inf
     if k_incremental is not None:
         fields["gamma_incremental"] = grid.smooth(_gamma(run, i, k_incremental, fr.gamma_cap), sigma)
         level_inc = fl.localised_level(fields["gamma_incremental"], solid, fr)
-        candidates += [(t, "incremental") for t in _traces(fields["gamma_incremental"], solid, level_inc, r_px, fr)]
+        candidates += [(t, "incremental")
+                       for t in _traces(fields["gamma_incremental"], solid, depth_px, level_inc, r_px, fr)]
     xs, top, _, _ = envelope(cur.x, cur.y, cur.radius, free, "top", spacing_m=0.5 * r)
     surface = np.column_stack([xs, top])
     found: list[_Fault] = []
@@ -497,13 +500,13 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
     return _Snapshot(i, found, offsets, pieces, surface, folds, summary)
 
 
-def _traces(field, solid, level, r_px, fr: fl.FaultRules):
+def _traces(field, solid, depth_px, level, r_px, fr: fl.FaultRules):
     if not np.isfinite(level):
         return []
     zone = fl.zones(field, solid, level, fr)
     if not zone.any():
         return []
-    return fl.skeleton_traces(field, solid, zone, level, r_px, fr)
+    return fl.skeleton_traces(field, depth_px, zone, level, r_px, fr)
 
 
 def _folds(pieces, r: float, rules: StructureRules) -> list[dict]:
