@@ -13,8 +13,11 @@ Runs, each once (a finished run folder with the same runtime is reused; --fresh 
 
 For every structural run: the tallest steep scarp, the largest open void and the elements through a
 lateral wall of its last increment
-(cdem_post.analysis.outline), and pictures (layers; gamma_max total) written to --figures. Prints a
-Markdown table, paper vs ours, and writes it with all figures as JSON to OUT/validation.json.
+(cdem_post.analysis.outline); its measured structures through time (cdem_post.analysis.structure:
+the faults' dips, senses and throws, the graben's width and depth, the wedge's taper, thrusts and
+their spacing); and pictures (layers; gamma_max total; the faults and horizons) written to
+--figures. Prints a Markdown table, paper vs ours, a table of the measured structures, and writes
+them with all figures as JSON to OUT/validation.json.
 
     python bench/paper_validation.py [--out DIR] [--jobs 2] [--only fig4a,repose,...] [--figures DIR]
 
@@ -152,12 +155,52 @@ def structure(folder: str, figures: str, name: str) -> dict:
         render_png(run, path, color=color, dpi=70)
         pictures.append(path)
     last = run[-1]
-    return {"displacement_m": last.displacement,
+    measured = measure(run, folder, figures, name)
+    pictures.append(measured.pop("picture"))
+    return {"displacement_m": last.displacement, "structure": measured,
             "max_scarp_m": float(sc["height_m"].max()) if len(sc) else 0.0,
             "max_scarp_dip_deg": float(sc["mean_dip_deg"].iloc[0]) if len(sc) else None,
             "voids": int(len(vo)), "largest_void_diameter_m": float(vo["diameter_m"].max()) if len(vo) else 0.0,
             "through_walls": int(len(through_walls(run))),
             "pictures": pictures}
+
+
+def measure(run, folder: str, figures: str, name: str) -> dict:
+    """The structure analysis of every increment (faults tracked through time), its tables in
+    FOLDER/structure, and the figures of the last increment: faults, graben, wedge (see
+    docs/STRUCTURE.md)."""
+    from cdem_post.analysis.structures import structure as analyse
+    from cdem_post.render.figure import render_png
+
+    res = analyse(run, "all", progress=False)
+    res.write(os.path.join(folder, "structure"))
+    last = int(res.structure["increment"].iloc[-1])
+    picture = os.path.join(figures, f"{name}_faults.png")
+    render_png(run, picture, color="gamma_max", dpi=70, faults=True, horizons=True, structure=res)
+    faults = res.faults[res.faults["increment"] == last].sort_values("x_top_m")
+    row = res.structure.iloc[-1]
+    pick = lambda key: None if row[key] != row[key] else float(row[key])  # noqa: E731  (NaN -> None)
+    return {"picture": picture, "faults": [
+        {"fault": int(f["fault"]), "x_top_m": float(f["x_top_m"]), "dip_deg": float(f["dip_deg"]),
+         "dip_top_deg": float(f["dip_top_deg"]), "dip_base_deg": float(f["dip_base_deg"]),
+         "dips_towards": f["dips_towards"], "sense": f["sense"], "throw_m": float(f["throw_m"]),
+         "heave_m": float(f["heave_m"]), "length_m": float(f["length_m"]), "active": bool(f["active"])}
+        for _, f in faults.iterrows()],
+        "faults_tracked": int(len(res.fault_history)), "regime": row["regime"],
+        **{k: pick(k) for k in ("graben_width_m", "graben_depth_m", "taper_deg", "wedge_surface_slope_deg",
+                                "front_x_m", "thrusts", "backthrusts", "thrust_spacing_m", "limb_dip_deg",
+                                "structural_relief_m", "surface_slope_deg")}}
+
+
+def structure_row(name: str, s: dict) -> str:
+    """One Markdown row of the measured structures of a set-up."""
+    fmt = lambda v, unit="", digits=0: "–" if v is None else f"{v:,.{digits}f}{unit}"  # noqa: E731
+    faults = "; ".join(f"F{f['fault']} {f['sense'][0].upper()} {f['dip_deg']:.0f}° (top {f['dip_top_deg']:.0f}°, base "
+                       f"{f['dip_base_deg']:.0f}°) to {f['dips_towards']}, throw {f['throw_m']:,.0f} m"
+                       for f in s["faults"]) or "none"
+    return (f"| {name} | {faults} | {fmt(s['graben_width_m'], ' m')} / {fmt(s['graben_depth_m'], ' m')} | "
+            f"{fmt(s['taper_deg'], '°', 1)} | {fmt(s['thrusts'])} + {fmt(s['backthrusts'])} back, spacing "
+            f"{fmt(s['thrust_spacing_m'], ' m')} | {fmt(s['limb_dip_deg'], '°')} / {fmt(s['structural_relief_m'], ' m')} |")
 
 
 def main(argv=None) -> int:
@@ -224,6 +267,13 @@ def main(argv=None) -> int:
                     + f"; {e['through_walls']} elements through a wall"
                     + f"; displacement {e['displacement_m']:.0f} m")
         print(f"| {g} | {e['paper']} | {ours} | {e['free_elements']} + {e['wall_elements']} | {e['wall_s']:.0f} |")
+    measured = {g: e["structure"] for g, e in results.items() if "structure" in e}
+    if measured:
+        print("\n| set-up | faults (last increment: sense, mean dip, top, base, dip direction, throw) | graben width / "
+              "depth | wedge taper | thrusts | steepest limb / relief |")
+        print("|---|---|---|---|---|---|")
+        for g, s in measured.items():
+            print(structure_row(g, s))
     if "fig4a" in results and "repose" in results:
         phi = results["fig4a"]["confining"]["phi_deg"]
         print(f"\nrepose angle - Fig. 4A phi: {results['repose']['repose_angle_deg'] - phi:+.1f} degrees")

@@ -540,8 +540,11 @@ def fault_throw(cuts: list[dict]) -> tuple[float, float]:
     median over three consecutive horizons (one bad cut-off does not make the maximum), and the heave
     of the same horizon in the same way."""
     rows = sorted(cuts, key=lambda c: c["horizon"])
-    throw = ndi.median_filter(np.array([c["throw_m"] for c in rows]), size=3, mode="mirror")
-    heave = ndi.median_filter(np.array([c["heave_m"] for c in rows]), size=3, mode="mirror")
+    throw = np.array([c["throw_m"] for c in rows])
+    heave = np.array([c["heave_m"] for c in rows])
+    if len(rows) >= 3:  # (scipy's mirror padding needs three values)
+        throw = ndi.median_filter(throw, size=3, mode="mirror")
+        heave = ndi.median_filter(heave, size=3, mode="mirror")
     k = int(np.argmax(throw))
     return float(throw[k]), float(heave[k])
 

@@ -1,39 +1,111 @@
-"""The page of ``cdem-post serve``: a Bokeh document per browser session.
+"""The page of ``cdem-post serve``: a Bokeh document per browser session (:class:`Page`).
 
 Why Bokeh: its server keeps a Python document in sync with the browser over a websocket, so the run
 list, the slider and the Stop button are Python callbacks on the same objects the rest of the
 toolkit uses, and its WebGL canvas draws tens of thousands of circles with radii in data units
-(true size under zoom) — no hand-written JavaScript.
+(true size under zoom) — no hand-written JavaScript beyond the few lines that keep the scale.
 
 Layout: a table of the served runs (status, increments, elements, displacement, increments per
 minute, ETA, error) — select one run to view it, several to compare them side by side (one figure
 each, linked pan/zoom, one slider linked by increment or by displacement); the colour choice
 (cdem's layer bands, displacement, γmax, uplift, σ1; total or incremental); slider, play/pause,
 rewind; a counter; a "faults" toggle that draws the measured fault traces (cdem-post structure),
-labelled with identity, dip and throw; a Stop button for a running run (it writes the engine's stop request). The
-session follows the newest increment while its slider is at the end; new increments are picked up
-from the registry (imported once, by the server's thread) within the poll interval.
+labelled with identity, dip and throw; a Stop button for a running run (it writes the engine's
+stop request); a link to each shown run's report (``RUN/report/index.html``) when there is one.
+
+The drawing is at **true proportions**: one metre is the same number of pixels along x and y in
+every panel (they share their ranges and have the same frame), at any window size (a browser-side
+callback refits the ranges when the frame's size changes) and after zoom and pan (wheel zoom scales
+both axes alike, box zoom keeps the aspect). The first view, and reset, fit the free elements, not
+long wall rows. A colour bar names the quantity, its units and its range (one range for every
+panel); colouring by layer shows a legend of the bands, growth sequences, weak interval and walls.
+Hovering over an element gives its row, layer, radius and coloured value. Under each drawing a small
+panel plots the run through time: boundary displacement (axial strain for a biaxial test, model
+time for a repose test) against increment with the current increment marked, or for a biaxial test
+its differential stress against axial strain; several biaxial runs selected together get their
+Mohr circles with the fitted envelope and its C and φ (the numbers of ``cdem-post biaxial``).
+
+The session follows the newest increment while its slider is at the end; new increments are picked
+up from the registry (imported once, by the server's thread) within the poll interval.
 """
 
 from __future__ import annotations
+
+import html
+import os
 
 import numpy as np
 
 from cdem_post.render import elements as el
 from cdem_post.render.compare import displacements, nearest_increment
-from cdem_post.render.figure import element_colors, quantity
+from cdem_post.render.figure import LABELS, element_colors, quantity
 from cdem_post.shared.markers import request_stop
 
 COLORS = ("layer", "displacement", "gamma_max", "uplift", "sigma_1")
 MAX_PANELS = 4
 SESSION_POLL_MS = 1000
 PLAY_MS = 350
+BACKENDS = ("webgl", "canvas")
+#: the drawing frame's fraction of padding around the free elements in the first view
+FIT_PADDING = 0.03
+#: a run's report, looked for in its folder and linked from the page
+REPORT = os.path.join("report", "index.html")
+
+#: keeps one metre the same number of pixels along x and y: on a new fit request (``view.data.fit``
+#: grows) or when the frame's size changes while the view is the fitted one, the ranges are set to
+#: contain the free elements' box at equal scale; otherwise y is re-spanned to the x scale. Reset
+#: returns to the fit (reset_start / reset_end).
+FIT_JS = """
+const w = fig.inner_width, h = fig.inner_height;
+if (!(w > 0 && h > 0)) { return; }
+const v = view.data;
+const home = isFinite(v.home_x0[0]) && Math.abs(xr.start - v.home_x0[0]) < 1e-6 * Math.abs(v.home_x1[0] - v.home_x0[0])
+             && Math.abs(xr.end - v.home_x1[0]) < 1e-6 * Math.abs(v.home_x1[0] - v.home_x0[0]);
+const refit = cb_obj === view || home || v.fitted[0] !== v.fit[0];
+if (refit) {
+  const pad = v.pad[0];
+  const sx = (v.x1[0] - v.x0[0]) * (1 + 2 * pad), sy = (v.y1[0] - v.y0[0]) * (1 + 2 * pad);
+  const scale = Math.max(sx / w, sy / h);
+  const cx = 0.5 * (v.x0[0] + v.x1[0]), cy = 0.5 * (v.y0[0] + v.y1[0]);
+  const x0 = cx - 0.5 * scale * w, x1 = cx + 0.5 * scale * w, y0 = cy - 0.5 * scale * h, y1 = cy + 0.5 * scale * h;
+  xr.setv({start: x0, end: x1, reset_start: x0, reset_end: x1});
+  yr.setv({start: y0, end: y1, reset_start: y0, reset_end: y1});
+  v.home_x0 = [x0]; v.home_x1 = [x1]; v.fitted = [v.fit[0]];
+} else {
+  const scale = (xr.end - xr.start) / w, cy = 0.5 * (yr.start + yr.end);
+  yr.setv({start: cy - 0.5 * scale * h, end: cy + 0.5 * scale * h});
+}
+"""
 
 
 def rgba_uint32(rgba: np.ndarray) -> np.ndarray:
     """RGBA floats (n, 4) in 0..1 → Bokeh's packed 0xRRGGBBAA colours (sent as one binary array)."""
     c = np.clip(np.round(np.asarray(rgba) * 255), 0, 255).astype(np.uint32)
     return (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]
+
+
+def element_data(run, index: int, color: str, reference: str, norm=None) -> dict[str, np.ndarray]:
+    """Columns of one increment for the page: present elements' x, y, radius (m), colour, and for the
+    hover their row, layer and coloured value (the layer number when coloured by layer).
+
+    float32 for drawing (a millimetre at 50 km) halves what goes over the websocket."""
+    inc = run[index]
+    rgba, _, _ = element_colors(run, inc, color, reference, norm)
+    keep = inc.present
+    value = inc.layer if color == "layer" else quantity(run, index, reference, color)
+    return {"x": np.asarray(inc.x[keep], np.float32), "y": np.asarray(inc.y[keep], np.float32),
+            "r": np.asarray(inc.radius[keep], np.float32), "color": rgba_uint32(rgba[keep]),
+            "row": np.flatnonzero(keep).astype(np.int32), "layer": np.asarray(inc.layer[keep], np.int32),
+            "value": np.asarray(np.asarray(value, dtype=float)[keep], np.float32)}
+
+
+def free_box(inc) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) of the free elements' disks (m): what the first view fits."""
+    m = inc.present & ~inc.is_wall
+    if not m.any():
+        m = inc.present
+    x, y, r = inc.x[m], inc.y[m], inc.radius[m]
+    return float(np.min(x - r)), float(np.max(x + r)), float(np.min(y - r)), float(np.max(y + r))
 
 
 def fault_data(run, index: int) -> tuple[dict, dict]:
@@ -55,227 +127,417 @@ def fault_data(run, index: int) -> tuple[dict, dict]:
     return {"xs": xs, "ys": ys, "color": colors}, {"x": lx, "y": ly, "text": text}
 
 
-def element_data(run, index: int, color: str, reference: str, norm=None) -> dict[str, np.ndarray]:
-    """Columns of one increment for the page: present elements' x, y, radius (m) and colour.
+def palette(cmap_name: str, n: int = 256) -> list[str]:
+    """A matplotlib colour map as Bokeh's list of hex colours."""
+    import matplotlib
+    import matplotlib.colors as mcolors
 
-    float32 for drawing (a millimetre at 50 km) halves what goes over the websocket."""
-    inc = run[index]
-    rgba, _, _ = element_colors(run, inc, color, reference, norm)
-    keep = inc.present
-    return {"x": np.asarray(inc.x[keep], np.float32), "y": np.asarray(inc.y[keep], np.float32),
-            "r": np.asarray(inc.radius[keep], np.float32), "color": rgba_uint32(rgba[keep])}
+    cmap = matplotlib.colormaps[cmap_name]
+    return [mcolors.to_hex(cmap(k / (n - 1))) for k in range(n)]
 
 
-BACKENDS = ("webgl", "canvas")
+def layer_legend(params: dict, runs) -> str:
+    """HTML legend of cdem's layer colours (the bands, growth sequences, weak interval, walls)."""
+    def swatch(rgba, text, alpha=1.0):
+        r, g, b = (int(round(255 * c)) for c in rgba[:3])
+        return (f"<span style='display:inline-block;margin-right:14px'><span style='display:inline-block;width:14px;"
+                f"height:14px;background:rgba({r},{g},{b},{alpha});border:1px solid #555;vertical-align:middle'>"
+                f"</span> {html.escape(text)}</span>")
+
+    items = [swatch(el.YELLOW, "pre-growth layers 1–2, 5–6, … (2 per band)"),
+             swatch(el.RED, "layers 3–4, 7–8, …")]
+    layers = np.concatenate([r[-1].layer for r in runs]) if runs else np.zeros(0, int)
+    if (layers > el.PREGROWTH_LAYERS).any():
+        items += [swatch(el.GROWTH_LOWER[0], "growth strata, lower sequence"),
+                  swatch(el.GROWTH_UPPER[0], "upper sequence")]
+    if str(params.get("weak_interval", "none")) in ("lower", "upper"):
+        items.append(swatch(el.YELLOW, f"weak interval ({params.get('weak_interval')}, translucent)", 0.45))
+    items.append(swatch(el.WALL, "walls (layer ≤ 0)"))
+    return "<div style='font-size:12px'><b>layers</b>: " + "".join(items) + "</div>"
 
 
-def make_document(doc, registry, backend: str = "webgl") -> None:
-    """Build one session's page (module docstring) on ``doc``; ``backend`` draws with WebGL (fast with a
-    GPU) or the 2-D canvas (faster where the browser has only software GL, as a headless one)."""
-    from bokeh.layouts import column, row
-    from bokeh.models import (Button, ColumnDataSource, DataTable, Div, NumberFormatter, RadioButtonGroup, Range1d,
-                              Select, Slider, TableColumn, Toggle)
-    from bokeh.plotting import figure
+class Page:
+    """One browser session's page (module docstring): the widgets, the panels and their callbacks."""
 
-    table_src = ColumnDataSource(_table_data(registry.snapshot()), name="runs")
-    table = DataTable(source=table_src, name="run-table", width=760, height=170, index_position=None,
-                      selectable=True, columns=[
-                          TableColumn(field="name", title="run"), TableColumn(field="status", title="status"),
-                          TableColumn(field="increments", title="increments"),
-                          TableColumn(field="elements_last", title="elements"),
-                          TableColumn(field="displacement_last", title="displacement",
-                                      formatter=NumberFormatter(format="0,0.[000]")),
-                          TableColumn(field="per_min", title="inc/min", formatter=NumberFormatter(format="0.[0]")),
-                          TableColumn(field="eta", title="ETA"), TableColumn(field="error", title="error")])
-    color = Select(title="colour by", value="layer", options=list(COLORS), width=140)
-    reference = RadioButtonGroup(labels=["total", "incremental"], active=0, width=170)
-    link = RadioButtonGroup(labels=["link by increment", "link by displacement"], active=1, width=280)
-    slider = Slider(start=0, end=1, value=1, step=1, title="increment", width=560, name="slider")
-    play = Toggle(label="play", width=80, name="play")
-    rewind = Button(label="rewind", width=90, name="rewind")
-    stop = Button(label="stop run", button_type="danger", width=100, name="stop", disabled=True)
-    show_faults = Toggle(label="faults", width=80, name="faults")
-    counter = Div(text="", width=760, name="counter")
-    message = Div(text="", width=760, name="message")
-    x_range, y_range = Range1d(0, 1), Range1d(0, 1)
-    panels = row(name="panels")
-    # one source per panel slot for the whole session: rebuilding the panels keeps their names unique
-    pool = [ColumnDataSource({"x": [], "y": [], "r": [], "color": np.zeros(0, np.uint32)}, name=f"elements-{k}")
-            for k in range(MAX_PANELS)]
-    fault_pool = [(ColumnDataSource({"xs": [], "ys": [], "color": []}, name=f"faults-{k}"),
-                   ColumnDataSource({"x": [], "y": [], "text": []}, name=f"fault-labels-{k}")) for k in range(MAX_PANELS)]
-    fault_cache: dict = {}
-    state = {"names": [], "versions": {}, "sources": [], "follow": True, "ranged": False}
+    def __init__(self, doc, registry, backend: str = "webgl"):
+        from bokeh.models import (Button, ColumnDataSource, DataTable, Div, NumberFormatter, RadioButtonGroup,
+                                  Range1d, Select, Slider, TableColumn, Toggle)
+        from bokeh.layouts import row
 
-    def selected_names() -> list[str]:
+        self.doc, self.registry, self.backend = doc, registry, backend
+        self.table_src = ColumnDataSource(_table_data(registry.snapshot()), name="runs")
+        self.table = DataTable(source=self.table_src, name="run-table", height=170, index_position=None,
+                               selectable=True, sizing_mode="stretch_width", columns=[
+                                   TableColumn(field="name", title="run"), TableColumn(field="status", title="status"),
+                                   TableColumn(field="increments", title="increments"),
+                                   TableColumn(field="elements_last", title="elements"),
+                                   TableColumn(field="displacement_last", title="displacement",
+                                               formatter=NumberFormatter(format="0,0.[000]")),
+                                   TableColumn(field="per_min", title="inc/min", formatter=NumberFormatter(format="0.[0]")),
+                                   TableColumn(field="eta", title="ETA"), TableColumn(field="error", title="error")])
+        self.color = Select(title="colour by", value="layer", options=list(COLORS), width=140)
+        self.reference = RadioButtonGroup(labels=["total", "incremental"], active=0, width=170)
+        self.link = RadioButtonGroup(labels=["link by increment", "link by displacement"], active=1, width=280)
+        self.slider = Slider(start=0, end=1, value=1, step=1, title="increment", width=560, name="slider")
+        self.play = Toggle(label="play", width=80, name="play")
+        self.rewind = Button(label="rewind", width=90, name="rewind")
+        self.stop = Button(label="stop run", button_type="danger", width=100, name="stop", disabled=True)
+        self.show_faults = Toggle(label="faults", width=80, name="faults")
+        self.counter = Div(text="", name="counter", sizing_mode="stretch_width")
+        self.message = Div(text="", name="message", sizing_mode="stretch_width")
+        self.legend = Div(text="", name="legend", sizing_mode="stretch_width")
+        self.links = Div(text="", name="links", sizing_mode="stretch_width")
+        self.x_range, self.y_range = Range1d(0, 1, name="x-range"), Range1d(0, 1, name="y-range")
+        self.panels = row(name="panels", sizing_mode="stretch_width")
+        self.below = row(name="below", sizing_mode="stretch_width")
+        # one source per panel slot for the whole session: rebuilding the panels keeps their names unique
+        self.pool = [ColumnDataSource({"x": [], "y": [], "r": [], "color": np.zeros(0, np.uint32), "row": [], "layer": [],
+                                       "value": []}, name=f"elements-{k}") for k in range(MAX_PANELS)]
+        self.fault_pool = [(ColumnDataSource({"xs": [], "ys": [], "color": []}, name=f"faults-{k}"),
+                            ColumnDataSource({"x": [], "y": [], "text": []}, name=f"fault-labels-{k}"))
+                           for k in range(MAX_PANELS)]
+        self.series_pool = [(ColumnDataSource({"x": [], "y": []}, name=f"series-{k}"),
+                             ColumnDataSource({"x": [], "y": []}, name=f"series-now-{k}")) for k in range(MAX_PANELS)]
+        self.mohr = {"circles": ColumnDataSource({"xs": [], "ys": []}, name="mohr-circles"),
+                     "envelope": ColumnDataSource({"x": [], "y": []}, name="mohr-envelope")}
+        # the free elements' box the first view fits (FIT_JS); fit grows to ask for a new fit
+        self.view = ColumnDataSource({"x0": [0.0], "x1": [1.0], "y0": [0.0], "y1": [1.0], "pad": [FIT_PADDING],
+                                      "fit": [0], "fitted": [-1], "home_x0": [np.nan], "home_x1": [np.nan]}, name="view")
+        self.fault_cache: dict = {}
+        self.names: list[str] = []
+        self.versions: dict = {r.name: r.version for r in registry.snapshot()}
+        self.sources: list = []
+        self.follow = True
+        self.table_key = None
+        self._make_slots()
+        self._wire()
+        controls = row(self.color, self.reference, self.link, self.show_faults)
+        player = row(self.rewind, self.play, self.slider, self.stop)
+        from bokeh.layouts import column
+
+        doc.add_root(column(Div(text="<h3 style='margin:4px 0'>cdem-post serve</h3>"), self.table, controls, player,
+                            self.counter, self.message, self.legend, self.panels, self.below, self.links,
+                            sizing_mode="stretch_width", name="page"))
+        doc.title = "cdem-post serve"
+        self.build_panels()
+
+    # -- wiring -------------------------------------------------------------------------------
+    def _wire(self) -> None:
+        self.slider.on_change("value", self.on_slider)
+        self.rewind.on_click(self.on_rewind)
+        self.stop.on_click(self.on_stop)
+        for widget, attr in ((self.color, "value"), (self.reference, "active"), (self.link, "active"),
+                             (self.show_faults, "active")):
+            widget.on_change(attr, lambda a, o, n: self.redraw())
+        self.table_src.selected.on_change("indices", lambda a, o, n: self.build_panels())
+        self.doc.add_periodic_callback(self.poll, SESSION_POLL_MS)
+        self.doc.add_periodic_callback(self.on_play, PLAY_MS)
+
+        def wake() -> None:  # at once when the registry imports something (on this document's loop)
+            self.doc.add_next_tick_callback(self.poll)
+
+        self.registry.subscribe(wake)
+        self.doc.on_session_destroyed(lambda ctx: self.registry.unsubscribe(wake))
+
+    # -- the runs shown -----------------------------------------------------------------------
+    def selected_names(self) -> list[str]:
         """The selected runs that have increments; with none selected, the first run that has."""
-        listed = table_src.data["name"]
-        idx = table_src.selected.indices or [i for i, k in enumerate(table_src.data["increments"]) if k > 0][:1]
+        listed = self.table_src.data["name"]
+        idx = self.table_src.selected.indices or [i for i, k in enumerate(self.table_src.data["increments"]) if k > 0][:1]
         names = [listed[i] for i in idx if i < len(listed)]
-        return [n for n in names if registry.run_of(n) is not None and registry.row(n).increments > 0][:MAX_PANELS]
+        return [n for n in names if self.registry.run_of(n) is not None and self.registry.row(n).increments > 0][:MAX_PANELS]
 
-    def frames_for(runs):
+    def runs(self) -> list:
+        return [self.registry.run_of(n) for n in self.names]
+
+    def frames_for(self, runs) -> list[int]:
         """For the slider's value, the increment shown of each run (linked by increment or displacement)."""
-        counts = [registry.row(n).increments for n in state["names"]]
+        counts = [self.registry.row(n).increments for n in self.names]
         clock = int(np.argmax(counts))
-        k = min(int(slider.value), counts[clock] - 1)
-        if link.active == 0 or len(runs) == 1:
+        k = min(int(self.slider.value), counts[clock] - 1)
+        if self.link.active == 0 or len(runs) == 1:
             return [min(k, c - 1) for c in counts]
         target = runs[clock][k].displacement
         return [nearest_increment(displacements(r, c), target, k) for r, c in zip(runs, counts)]
 
-    def build_panels() -> None:
-        names = selected_names()
-        state["names"] = names
-        state["sources"] = []
-        figs = []
-        for k, name in enumerate(names):
-            src = pool[k]
-            fig = figure(title=name, x_range=x_range, y_range=y_range, match_aspect=True, output_backend=backend,
-                         width=900 if len(names) == 1 else max(320, 1200 // len(names)), height=480,
-                         tools="pan,wheel_zoom,box_zoom,reset,save", active_scroll="wheel_zoom",
-                         x_axis_label="x (m)", y_axis_label="y (m)" if k == 0 else None)
-            fig.circle(x="x", y="y", radius="r", fill_color="color", line_color=None, source=src)
-            traces, labels = fault_pool[k]
+    # -- building -----------------------------------------------------------------------------
+    def _make_slots(self) -> None:
+        """The session's panels, made once (rebuilding the layout only shows and titles them, so every model
+        keeps its name and the scale callback its figure): per slot a drawing with its colour bar and hover,
+        the fault layer, and the time-series figure under it; and one Mohr figure."""
+        from bokeh.models import BoxZoomTool, ColorBar, CustomJS, HoverTool, LinearColorMapper
+        from bokeh.plotting import figure
+
+        self.mapper = LinearColorMapper(palette=palette("viridis"), low=0, high=1, name="color-mapper")
+        self.figures, self.colorbars, self.series_figures = [], [], []
+        for k in range(MAX_PANELS):
+            fig = figure(x_range=self.x_range, y_range=self.y_range, output_backend=self.backend,
+                         sizing_mode="stretch_width", height=480, min_width=300, name=f"panel-{k}",
+                         tools="pan,wheel_zoom,reset,save", active_scroll="wheel_zoom",
+                         x_axis_label="x (m)", y_axis_label="y (m)")
+            fig.add_tools(BoxZoomTool(match_aspect=True))
+            disks = fig.circle(x="x", y="y", radius="r", fill_color="color", line_color=None, source=self.pool[k])
+            fig.add_tools(HoverTool(renderers=[disks], tooltips=[("row", "@row"), ("layer", "@layer"),
+                                                                  ("radius", "@r{0.0} m"), ("value", "@value{0.000}")]))
+            traces, labels = self.fault_pool[k]
             fig.multi_line(xs="xs", ys="ys", line_color="black", line_width=5, source=traces)
             fig.multi_line(xs="xs", ys="ys", line_color="color", line_width=3, source=traces)
             fig.text(x="x", y="y", text="text", source=labels, text_font_size="9pt", x_offset=4, y_offset=-6,
                      background_fill_color="white", background_fill_alpha=0.8)
-            state["sources"].append(src)
-            figs.append(fig)
-        panels.children = figs
-        state["ranged"] = False
-        refresh_slider(jump_to_end=True)
+            bar = ColorBar(color_mapper=self.mapper, title="", name=f"colorbar-{k}", width=14, visible=False)
+            fig.add_layout(bar, "right")
+            self.colorbars.append(bar)
+            self.figures.append(fig)
+            line, now = self.series_pool[k]
+            series = figure(height=200, sizing_mode="stretch_width", min_width=300, tools="pan,wheel_zoom,reset,save",
+                            name=f"series-panel-{k}")
+            series.line("x", "y", source=line, line_width=2)
+            series.scatter("x", "y", source=line, size=4)
+            series.scatter("x", "y", source=now, size=12, color="crimson", marker="circle")
+            self.series_figures.append(series)
+        self.mohr_figure = figure(height=300, sizing_mode="stretch_width", match_aspect=True, name="mohr",
+                                  x_axis_label="normal stress σn (MPa)", y_axis_label="shear stress τ (MPa)")
+        self.mohr_figure.multi_line(xs="xs", ys="ys", source=self.mohr["circles"], line_width=2)
+        self.mohr_figure.line("x", "y", source=self.mohr["envelope"], line_color="crimson", line_width=2,
+                              line_dash="dashed")
+        # every panel has the first one's frame (equal widths in the row, the same axes and colour bar), so
+        # one callback on the first keeps the scale of all
+        fit = CustomJS(args={"fig": self.figures[0], "xr": self.x_range, "yr": self.y_range, "view": self.view},
+                       code=FIT_JS)
+        self.figures[0].js_on_change("inner_width", fit)
+        self.figures[0].js_on_change("inner_height", fit)
+        self.view.js_on_change("data", fit)
 
-    def refresh_slider(jump_to_end: bool = False) -> None:
-        if not state["names"]:
-            counter.text = "no run with increments yet"
+    def build_panels(self) -> None:
+        names = self.selected_names()
+        self.names = names
+        runs = self.runs()
+        self.sources = self.pool[:len(names)]
+        height = self._height(runs)
+        for fig, name in zip(self.figures, names):
+            fig.title.text = name
+            fig.height = height
+        self.panels.children = self.figures[:len(names)]
+        self.below.children = self._series_figures(runs)
+        if runs:
+            self.request_fit(runs)
+        self.refresh_slider(jump_to_end=True)
+
+    def _height(self, runs) -> int:
+        """A sensible frame height for the runs' proportions (the width fills the window)."""
+        if not runs:
+            return 480
+        x0, x1, y0, y1 = free_box(runs[0][-1])
+        aspect = (y1 - y0) / max(x1 - x0, 1e-9)
+        width = 1300 / max(len(runs), 1)  # about what a laptop's window gives each panel
+        return int(np.clip(width * aspect + 90, 300, 640))
+
+    def request_fit(self, runs) -> None:
+        """Fit the first view to the free elements of the shown runs (the browser does it at true scale)."""
+        boxes = np.array([free_box(r[-1]) for r in runs])
+        x0, x1, y0, y1 = boxes[:, 0].min(), boxes[:, 1].max(), boxes[:, 2].min(), boxes[:, 3].max()
+        # until the browser reports the frame, ranges at the box's own proportions
+        pad = FIT_PADDING * max(x1 - x0, y1 - y0)
+        self.x_range.update(start=x0 - pad, end=x1 + pad)
+        self.y_range.update(start=y0 - pad, end=y1 + pad)
+        fit = int(self.view.data["fit"][0]) + 1
+        self.view.data = {"x0": [x0], "x1": [x1], "y0": [y0], "y1": [y1], "pad": [FIT_PADDING], "fit": [fit],
+                          "fitted": list(self.view.data["fitted"]), "home_x0": [np.nan], "home_x1": [np.nan]}
+
+    def _series_figures(self, runs) -> list:
+        """The time-series panel under each drawing, or the Mohr circles of several biaxial runs."""
+        if not runs:
+            return []
+        if len(runs) > 1 and all(_is_biaxial(r) for r in runs):
+            return [self._mohr(runs)]
+        for k, run in enumerate(runs):
+            line, _ = self.series_pool[k]
+            xlabel, ylabel, xs, ys = _series(run)
+            line.data = {"x": xs, "y": ys}
+            fig = self.series_figures[k]
+            fig.title.text = self.names[k]
+            fig.xaxis.axis_label, fig.yaxis.axis_label = xlabel, ylabel
+        return self.series_figures[:len(runs)]
+
+    def _mohr(self, runs):
+        from cdem_post.analysis.calibration import biaxial_calibration
+
+        fig = self.mohr_figure
+        try:
+            _, points, fit = biaxial_calibration(runs, "confining")
+        except Exception as exc:  # a run without its confining pressure, say
+            self.message.text = f"<b>no Mohr circles:</b> {html.escape(str(exc))}"
+            fig.title.text = "no Mohr circles"
+            return fig
+        s1, s3 = points["sigma_1_pa"].to_numpy() / 1e6, points["sigma_3_pa"].to_numpy() / 1e6
+        t = np.linspace(0, np.pi, 90)
+        centres, radii = 0.5 * (s1 + s3), 0.5 * (s1 - s3)
+        self.mohr["circles"].data = {"xs": [c + r * np.cos(t) for c, r in zip(centres, radii)],
+                                     "ys": [r * np.sin(t) for r in radii]}
+        sn = np.linspace(min(0.0, float(s3.min())), float(s1.max()), 50)
+        self.mohr["envelope"].data = {"x": sn, "y": fit.cohesion_pa / 1e6 + sn * np.tan(np.radians(fit.friction_angle_deg))}
+        fig.title.text = (f"Mohr circles at failure, {fit.points} runs: C = {fit.cohesion_pa / 1e6:.4g} MPa, "
+                          f"φ = {fit.friction_angle_deg:.2f}° (as cdem-post biaxial)")
+        return fig
+
+    # -- drawing ------------------------------------------------------------------------------
+    def refresh_slider(self, jump_to_end: bool = False) -> None:
+        if not self.names:
+            self.counter.text = "no run with increments yet"
             return
-        n = max(registry.row(nm).increments for nm in state["names"])
-        slider.end = max(n - 1, 1)
-        slider.disabled = n < 2
-        if jump_to_end or state["follow"]:
-            if slider.value != n - 1:
-                slider.value = n - 1  # redraw() runs through the slider's callback
-                return
-        redraw()
+        n = max(self.registry.row(nm).increments for nm in self.names)
+        self.slider.end = max(n - 1, 1)
+        self.slider.disabled = n < 2
+        if (jump_to_end or self.follow) and self.slider.value != n - 1:
+            self.slider.value = n - 1  # redraw() runs through the slider's callback
+            return
+        self.redraw()
 
-    def redraw() -> None:
-        runs = [registry.run_of(n) for n in state["names"]]
+    def redraw(self) -> None:
+        runs = self.runs()
         if not runs or any(r is None for r in runs):
             return
-        frames = frames_for(runs)
-        ref = "total" if reference.active == 0 else "incremental"
+        frames = self.frames_for(runs)
+        ref = "total" if self.reference.active == 0 else "incremental"
+        name = self.color.value
         norm = None
-        if color.value != "layer" and len(runs) > 1:  # one colour normalisation across compared runs
-            values = np.concatenate([quantity(r, i, ref, color.value) for r, i in zip(runs, frames)])
-            _, norm = el.quantity_norm(color.value, values)
-        texts = []
         try:
-            for src, r, i in zip(state["sources"], runs, frames):
-                new = element_data(r, i, color.value, ref, norm)
+            if name != "layer":  # one colour normalisation across the panels, shown by the colour bar
+                values = np.concatenate([quantity(r, i, ref, name) for r, i in zip(runs, frames)])
+                cmap, norm = el.quantity_norm(name, values)
+            texts = []
+            for src, r, i in zip(self.sources, runs, frames):
+                new = element_data(r, i, name, ref, norm)
                 old = src.data
                 same = len(old["x"]) == len(new["x"]) and all(
-                    np.array_equal(np.asarray(old[c]), new[c]) for c in ("r", "color"))
+                    np.array_equal(np.asarray(old[c]), new[c]) for c in ("r", "color", "value"))
                 if same:  # only positions changed (a new increment, layer colours): send x and y alone
                     src.data.update(x=new["x"], y=new["y"])
                 else:
                     src.data = new
                 texts.append(el.counter_text(r[i], r.parameters) + f"  ·  {src.data['x'].size:,} elements drawn")
-            for (traces, labels), name, r, i in zip(fault_pool, state["names"], runs, frames):
-                if show_faults.active:
-                    key = (name, registry.row(name).version, i)
-                    if key not in fault_cache:
-                        if len(fault_cache) > 64:
-                            fault_cache.clear()
-                        fault_cache[key] = fault_data(r, i)
-                    traces.data, labels.data = fault_cache[key]
-                elif traces.data["xs"]:
-                    traces.data, labels.data = {"xs": [], "ys": [], "color": []}, {"x": [], "y": [], "text": []}
-            message.text = ""
+            self._draw_faults(runs, frames)
+            self.message.text = ""
         except Exception as exc:  # a quantity that cannot be computed (no stress columns, ...)
-            message.text = f"<b>cannot draw {color.value}:</b> {exc}"
+            self.message.text = f"<b>cannot draw {name}:</b> {html.escape(str(exc))}"
             return
-        counter.text = "<br>".join(f"<b>{n}</b>: {t}" for n, t in zip(state["names"], texts))
-        if not state["ranged"]:
-            xs = np.concatenate([s.data["x"] for s in state["sources"]])
-            ys = np.concatenate([s.data["y"] for s in state["sources"]])
-            rs = np.concatenate([s.data["r"] for s in state["sources"]])
-            if xs.size:
-                pad = 0.03 * float(max(np.ptp(xs), np.ptp(ys))) + float(rs.max())
-                x_range.start, x_range.end = float((xs - rs).min() - pad), float((xs + rs).max() + pad)
-                y_range.start, y_range.end = float((ys - rs).min() - pad), float((ys + rs).max() + pad)
-                state["ranged"] = True
-        main = registry.row(state["names"][0])
-        stop.disabled = main is None or main.status != "running"
+        self._draw_key(runs, name, ref, norm)
+        self._mark_series(runs, frames)
+        self.counter.text = "<br>".join(f"<b>{n}</b>: {t}" for n, t in zip(self.names, texts))
+        self.links.text = self._report_links()
+        main = self.registry.row(self.names[0])
+        self.stop.disabled = main is None or main.status != "running"
 
-    def on_slider(attr, old, new) -> None:
-        state["follow"] = int(new) >= int(slider.end)
-        redraw()
-
-    def on_play() -> None:
-        if not play.active or not state["names"]:
+    def _draw_key(self, runs, name: str, ref: str, norm) -> None:
+        """The colour bar (quantity, units, range; one for every panel) or the layer legend."""
+        if name == "layer":
+            for bar in self.colorbars:
+                bar.visible = False
+            self.legend.text = layer_legend(runs[0].parameters, runs)
             return
-        if slider.value >= slider.end:
-            play.active = False
+        cmap, _ = el.QUANTITY_MAPS.get(name, ("viridis", False))
+        self.mapper.update(palette=palette(cmap), low=float(norm.vmin), high=float(norm.vmax))
+        title = f"{LABELS.get(name, name)}, {ref}"
+        for bar in self.colorbars:
+            bar.update(title=title, visible=True)
+        self.legend.text = ""
+
+    def _draw_faults(self, runs, frames) -> None:
+        for (traces, labels), name, r, i in zip(self.fault_pool, self.names, runs, frames):
+            if self.show_faults.active:
+                key = (name, self.registry.row(name).version, i)
+                if key not in self.fault_cache:
+                    if len(self.fault_cache) > 64:
+                        self.fault_cache.clear()
+                    self.fault_cache[key] = fault_data(r, i)
+                traces.data, labels.data = self.fault_cache[key]
+            elif traces.data["xs"]:
+                traces.data, labels.data = {"xs": [], "ys": [], "color": []}, {"x": [], "y": [], "text": []}
+
+    def _mark_series(self, runs, frames) -> None:
+        for k, (r, i) in enumerate(zip(runs, frames)):
+            line, now = self.series_pool[k]
+            if len(line.data["x"]) != len(r):  # a new increment: the run's series grew
+                _, _, xs, ys = _series(r)
+                line.data = {"x": xs, "y": ys}
+            xs, ys = line.data["x"], line.data["y"]
+            now.data = {"x": [xs[i]] if i < len(xs) else [], "y": [ys[i]] if i < len(ys) else []}
+
+    def _report_links(self) -> str:
+        links = [f"<a href='/reports/{html.escape(n)}/index.html' target='_blank'>report of {html.escape(n)}</a>"
+                 for n in self.names if os.path.exists(os.path.join(self.registry.row(n).path, REPORT))]
+        return " · ".join(links)
+
+    # -- callbacks ----------------------------------------------------------------------------
+    def on_slider(self, attr, old, new) -> None:
+        self.follow = int(new) >= int(self.slider.end)
+        self.redraw()
+
+    def on_play(self) -> None:
+        if not self.play.active or not self.names:
             return
-        slider.value = slider.value + 1
+        if self.slider.value >= self.slider.end:
+            self.play.active = False
+            return
+        self.slider.value = self.slider.value + 1
 
-    def on_rewind() -> None:
-        play.active = False
-        slider.value = 0
+    def on_rewind(self) -> None:
+        self.play.active = False
+        self.slider.value = 0
 
-    def on_stop() -> None:
-        main = registry.row(state["names"][0]) if state["names"] else None
+    def on_stop(self) -> None:
+        main = self.registry.row(self.names[0]) if self.names else None
         if main is None or main.status != "running":
-            message.text = "the selected run is not running"
+            self.message.text = "the selected run is not running"
             return
         request_stop(main.path, "requested from cdem-post serve")
-        message.text = f"stop requested for <b>{main.name}</b>: the engine writes its state and stops"
-        stop.disabled = True
+        self.message.text = f"stop requested for <b>{main.name}</b>: the engine writes its state and stops"
+        self.stop.disabled = True
 
-    def poll() -> None:
-        rows = registry.snapshot()
+    def poll(self) -> None:
+        rows = self.registry.snapshot()
         key = tuple((r.name, r.status, r.increments, r.elements_last, r.displacement_last, r.error,
                      None if r.eta_s is None else int(r.eta_s)) for r in rows)
-        if key != state.get("table_key"):
-            state["table_key"] = key
-            listed = table_src.data["name"]
-            selected = [listed[i] for i in table_src.selected.indices if i < len(listed)]
-            table_src.data = _table_data(rows)
+        if key != self.table_key:
+            self.table_key = key
+            listed = self.table_src.data["name"]
+            selected = [listed[i] for i in self.table_src.selected.indices if i < len(listed)]
+            self.table_src.data = _table_data(rows)
             # the selection follows its runs by name (rows come and go: a deleted run, an empty folder)
-            table_src.selected.indices = [k for k, r in enumerate(rows) if r.name in selected]
+            self.table_src.selected.indices = [k for k, r in enumerate(rows) if r.name in selected]
         versions = {r.name: r.version for r in rows}
-        changed = any(versions.get(n) != state["versions"].get(n) for n in state["names"])
-        state["versions"] = versions
-        if not state["names"] and any(r.increments for r in rows):
-            build_panels()
+        changed = any(versions.get(n) != self.versions.get(n) for n in self.names)
+        self.versions = versions
+        if not self.names and any(r.increments for r in rows):
+            self.build_panels()
         elif changed:
-            refresh_slider()
+            self.refresh_slider()
 
-    slider.on_change("value", on_slider)
-    rewind.on_click(on_rewind)
-    stop.on_click(on_stop)
-    color.on_change("value", lambda attr, old, new: redraw())
-    reference.on_change("active", lambda attr, old, new: redraw())
-    link.on_change("active", lambda attr, old, new: redraw())
-    show_faults.on_change("active", lambda attr, old, new: redraw())
-    table_src.selected.on_change("indices", lambda attr, old, new: build_panels())
-    doc.add_periodic_callback(poll, SESSION_POLL_MS)
-    # and at once when the registry imports something (the callback runs on this document's loop)
-    def wake() -> None:
-        doc.add_next_tick_callback(poll)
 
-    registry.subscribe(wake)
-    doc.on_session_destroyed(lambda ctx: registry.unsubscribe(wake))
-    doc.add_periodic_callback(on_play, PLAY_MS)
-    controls = row(color, reference, link, show_faults)
-    player = row(rewind, play, slider, stop)
-    doc.add_root(column(Div(text="<h3 style='margin:4px 0'>cdem-post serve</h3>"), table, controls, player, counter,
-                        message, panels))
-    doc.title = "cdem-post serve"
-    state["versions"] = {r.name: r.version for r in registry.snapshot()}
-    build_panels()
+def make_document(doc, registry, backend: str = "webgl") -> Page:
+    """Build one session's :class:`Page` on ``doc``; ``backend`` draws with WebGL (fast with a GPU) or
+    the 2-D canvas (faster where the browser has only software GL, as a headless one)."""
+    return Page(doc, registry, backend)
+
+
+def _is_biaxial(run) -> bool:
+    return str(run.parameters.get("boundary", "")) == "biaxial" and run[-1].has_stress
+
+
+def _series(run):
+    """(x label, y label, x, y) of a run's time-series panel (module docstring)."""
+    boundary = str(run.parameters.get("boundary", ""))
+    if _is_biaxial(run):
+        from cdem_post.analysis.calibration import biaxial_curve
+
+        c = biaxial_curve(run)
+        return ("axial strain", "differential stress (MPa)", c["axial_strain"].to_numpy(),
+                c["differential_stress_pa"].to_numpy() / 1e6)
+    idx = np.arange(len(run), dtype=float)
+    if boundary == "repose-collapse":
+        return "increment", "model time (s)", idx, np.array([np.nan if r.time is None else r.time for r in run])
+    return "increment", "boundary displacement (m)", idx, np.array(
+        [np.nan if r.displacement is None else r.displacement for r in run])
 
 
 def _eta(seconds) -> str:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hmac
 import json
+import mimetypes
+import os
 import secrets
 from urllib.parse import unquote
 
@@ -111,6 +113,20 @@ def make_server(paths, host: str = "127.0.0.1", port: int = 8050, poll: float = 
             request_stop(row.path, "requested over the cdem-post serve API")
             self.write_json({"name": row.name, "stop": True})
 
+    class ReportHandler(Base):
+        """A served run's report (``RUN/report/``, as cdem-post batch writes it), file by file."""
+
+        def get(self, name, rel):
+            from cdem_post.serve.app import REPORT
+
+            root = os.path.realpath(os.path.join(self.served_row(name).path, os.path.dirname(REPORT)))
+            path = os.path.realpath(os.path.join(root, unquote(rel) or "index.html"))
+            if os.path.commonpath([root, path]) != root or not os.path.isfile(path):
+                raise web.HTTPError(404)
+            self.set_header("Content-Type", mimetypes.guess_type(path)[0] or "application/octet-stream")
+            with open(path, "rb") as fh:
+                self.finish(fh.read())
+
     class NotFound(Base):
         def get(self, *a):
             raise web.HTTPError(404)
@@ -131,7 +147,8 @@ def make_server(paths, host: str = "127.0.0.1", port: int = 8050, poll: float = 
     auth = TokenAuth() if token is not None else None
     app = Application(FunctionHandler(lambda doc: make_document(doc, registry, backend)))
     patterns = [(r"/api/runs/?", RunsHandler), (r"/api/runs/([^/]+)/stop/?", StopHandler),
-                (r"/api/runs/([^/]+)/?", RunHandler), (r"/api(/.*)?", NotFound), (r"/forbidden", NotFound)]
+                (r"/api/runs/([^/]+)/?", RunHandler), (r"/api(/.*)?", NotFound), (r"/forbidden", NotFound),
+                (r"/reports/([^/]+)/(.*)", ReportHandler)]
     kw = {}
     if auth is not None:
         kw["auth_provider"] = auth

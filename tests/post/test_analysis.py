@@ -213,7 +213,7 @@ def synthetic_biaxial(folder, confining, peak, n_inc=12, eq=2):
         cols = {"x": x, "y": y, "radius": r, "layer": lay, "sxx": np.full(n, confining * per_element),
                 "syy": np.full(n, axial * per_element), "sxy": np.zeros(n)}
         writers.write_increment(folder, k, k, float(k), strain, cols)
-    writers.write_key_values(folder / "model_parameters.txt", {"equilibration_increment": eq,
+    writers.write_key_values(folder / "model_parameters.txt", {"equilibration_increment": eq, "boundary": "biaxial",
                                                                "confining_pressure": confining}, "biaxial")
 
 

@@ -295,3 +295,174 @@ def test_serve_refuses_another_host_without_a_token_in_the_api(tmp_path):
 
     with pytest.raises(CdemInputError, match="token"):
         make_server([str(tmp_path)], host="0.0.0.0", port=free_port())
+
+
+# -- the page as a geologist's workbench: true proportions, colour keys, time series, Mohr circles --------
+
+PANELS = """() => Bokeh.documents[0].get_model_by_name('panels').children.map(m => ({name: m.name, iw: m.inner_width,
+  ih: m.inner_height, x0: m.x_range.start, x1: m.x_range.end, y0: m.y_range.start, y1: m.y_range.end}))"""
+MARKER_RGB = (0x5D, 0xAD, 0xE2)  # layer 26, the lower growth sequence's first colour: only the marker disk has it
+
+
+def block_run(folder: Path, width_m: float, height_m: float, marker_r: float = 400.0):
+    """A run of a block of disks (radius 50 m, on a 100 m grid) with a round hole where one marker disk
+    of another layer colour sits; a base row of walls twice as long as the block."""
+    folder.mkdir(parents=True)
+    gx, gy = np.meshgrid(np.arange(50.0, width_m, 100.0), np.arange(50.0, height_m, 100.0))
+    x, y = gx.ravel(), gy.ravel()
+    cx, cy = 0.5 * width_m, 0.5 * height_m
+    keep = np.hypot(x - cx, y - cy) > marker_r + 120
+    x, y = x[keep], y[keep]
+    wx = np.arange(-width_m, 2 * width_m, 100.0)
+    cols = {"x": np.r_[x, cx, wx], "y": np.r_[y, cy, np.full(wx.size, -50.0)],
+            "radius": np.r_[np.full(x.size, 50.0), marker_r, np.full(wx.size, 50.0)],
+            "layer": np.r_[((y // (height_m / 24)) + 1).astype(int), 26, np.zeros(wx.size, int)]}
+    for k in range(2):
+        writers.write_increment(folder, k, k, float(k), 10.0 * k, cols)
+    writers.write_complete(folder, "done")
+    return cols
+
+
+def marker_box(png: bytes):
+    """(width, height) in pixels of the largest patch of the marker disk's colour in a screenshot."""
+    import io
+
+    from PIL import Image
+    from scipy import ndimage
+
+    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    labels, n = ndimage.label(np.abs(rgb - np.array(MARKER_RGB)).sum(axis=2) < 40)
+    assert n > 0, "no marker disk on the screen"
+    biggest = np.argmax(np.bincount(labels.ravel())[1:]) + 1
+    rows, cols = np.nonzero(labels == biggest)
+    return cols.max() - cols.min() + 1, rows.max() - rows.min() + 1
+
+
+def test_the_drawing_is_at_true_proportions_in_every_window(tmp_path, browser):
+    root = tmp_path / "runs"
+    block_run(root / "wide", 25_000.0, 2_500.0)
+    block_run(root / "tall", 5_000.0, 10_000.0)
+    server = Server(root, backend="canvas")
+    try:
+        for size in ({"width": 1500, "height": 1100}, {"width": 900, "height": 1300}):
+            page = browser.new_page(viewport=size)
+            page.goto(server.base + "/")
+            page.wait_for_function(f"() => ({DRAWN})(0) > 0", timeout=60_000)
+            for name in ("wide", "tall"):
+                select_rows(page, name)
+                page.wait_for_function(f"() => ({COUNTER})().startsWith('<b>{name}</b>')", timeout=10_000)
+                page.wait_for_timeout(800)
+                (f,) = page.evaluate(PANELS)
+                kx, ky = f["iw"] / (f["x1"] - f["x0"]), f["ih"] / (f["y1"] - f["y0"])
+                assert abs(kx / ky - 1) < 0.02, (name, size, f)
+                # the marker disk is as wide as tall on the screen (to the pixel its edge's antialiasing leaves
+                # uncertain), and 800 m across at the scale read off the page
+                w, h = marker_box(page.locator(".bk-Figure").first.screenshot())
+                assert abs(w - h) <= max(2, 0.02 * w), (name, w, h)
+                assert abs(w - 800 * kx) <= max(2, 0.02 * w), (name, w, 800 * kx)
+                # the first view fits the block (not the base row, three times as long): it holds the block and
+                # is tight along one of its axes
+                width, height = {"wide": (25_000.0, 2_500.0), "tall": (5_000.0, 10_000.0)}[name]
+                assert f["x0"] <= 0 and f["x1"] >= width and f["y0"] <= 0 and f["y1"] >= height
+                assert min((f["x1"] - f["x0"]) / width, (f["y1"] - f["y0"]) / height) < 1.1
+            page.close()
+    finally:
+        server.close()
+
+
+def test_first_view_fits_the_free_elements_of_the_detachment(tmp_path, browser):
+    root = tmp_path / "runs"
+    root.mkdir()
+    shutil.copytree(ROOT / "sample_runs" / "detachment", root / "detachment", ignore=shutil.ignore_patterns(".cdem"))
+    server = Server(root, backend="canvas")
+    try:
+        page = open_page(browser, server)
+        page.wait_for_timeout(800)
+        (f,) = page.evaluate(PANELS)
+        last = cdem_post.open(root / "detachment", use_store=False)[-1]
+        free = last.present & ~last.is_wall
+        x0, x1 = float((last.x - last.radius)[free].min()), float((last.x + last.radius)[free].max())
+        assert f["x0"] <= x0 and f["x1"] >= x1
+        assert (f["x1"] - f["x0"]) <= 1.10 * (x1 - x0)  # the walls' long base row (-15 to +30 km) is not fitted
+        assert abs((f["iw"] / (f["x1"] - f["x0"])) / (f["ih"] / (f["y1"] - f["y0"])) - 1) < 0.02
+    finally:
+        server.close()
+
+
+def test_each_colouring_has_its_key(tmp_path, browser):
+    from cdem_post.render.figure import LABELS
+    from cdem_post.serve.app import COLORS
+
+    root = tmp_path / "runs"
+    root.mkdir()
+    shutil.copytree(ROOT / "sample_runs" / "biaxial", root / "biaxial", ignore=shutil.ignore_patterns(".cdem"))
+    server = Server(root, backend="canvas")
+    try:
+        page = open_page(browser, server)
+        legend = "() => Bokeh.documents[0].get_model_by_name('legend').text"
+        bar = "() => { const b = Bokeh.documents[0].get_model_by_name('colorbar-0'); " \
+              "return [b.visible, b.title, b.color_mapper.low, b.color_mapper.high]; }"
+        assert "layers" in page.evaluate(legend) and "walls" in page.evaluate(legend)
+        for name in COLORS[1:]:
+            page.locator("select").first.select_option(name)
+            page.wait_for_function(f"() => ({bar})()[0] && ({bar})()[1].startsWith({LABELS[name]!r})", timeout=15_000)
+            visible, title, low, high = page.evaluate(bar)
+            assert high > low and page.evaluate(legend) == ""
+            assert page.evaluate("() => Bokeh.documents[0].get_model_by_name('message').text") == ""
+        # hover data: each drawn element's row, layer and value
+        data = page.evaluate("() => { const s = Bokeh.documents[0].get_model_by_name('elements-0').data; "
+                             "return [s.row.length, s.layer.length, s.value.length, s.x.length]; }")
+        assert len(set(data)) == 1 and data[0] > 0
+    finally:
+        server.close()
+
+
+def test_biaxial_runs_selected_together_show_their_mohr_circles_and_envelope(tmp_path, browser):
+    from cdem_post.analysis.calibration import biaxial_calibration, mohr_coulomb_peak
+    from tests.post.test_analysis import synthetic_biaxial
+
+    root = tmp_path / "runs"
+    root.mkdir()
+    s3 = np.array([0.0, 10e6, 20e6])
+    for k, (a, b) in enumerate(zip(s3, mohr_coulomb_peak(s3, 6e6, 32.0))):
+        synthetic_biaxial(root / f"b{k}", a, b)
+    _, _, fit = biaxial_calibration([cdem_post.open(root / f"b{k}", use_store=False) for k in range(3)])
+    server = Server(root, backend="canvas")
+    try:
+        page = open_page(browser, server)
+        select_rows(page, "b0", "b1", "b2")
+        title = "() => { const m = Bokeh.documents[0].get_model_by_name('mohr'); return m ? m.title.text : ''; }"
+        page.wait_for_function(f"() => ({title})().includes('C =')", timeout=15_000)
+        text = page.evaluate(title)
+        assert f"C = {fit.cohesion_pa / 1e6:.4g} MPa" in text and f"φ = {fit.friction_angle_deg:.2f}°" in text
+        circles = page.evaluate("() => Bokeh.documents[0].get_model_by_name('mohr-circles').data.xs.length")
+        assert circles == 3
+        # one run alone: its stress-strain curve under the drawing, the current increment marked
+        select_rows(page, "b1")
+        page.wait_for_function(f"() => ({COUNTER})().startsWith('<b>b1</b>') && !({COUNTER})().includes('b0')",
+                               timeout=15_000)
+        page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('series-now-0').data.x.length == 1",
+                               timeout=15_000)
+        curve = page.evaluate("() => Bokeh.documents[0].get_model_by_name('series-0').data.y")
+        assert max(curve) == pytest.approx((mohr_coulomb_peak(np.array([10e6]), 6e6, 32.0)[0] - 10e6) / 1e6, rel=1e-3)
+    finally:
+        server.close()
+
+
+def test_a_runs_report_is_linked_and_served(tmp_path, browser):
+    root = tmp_path / "runs"
+    root.mkdir()
+    shutil.copytree(ROOT / "sample_runs" / "normal-fault", root / "nf", ignore=shutil.ignore_patterns(".cdem"))
+    (root / "nf" / "report").mkdir()
+    (root / "nf" / "report" / "index.html").write_text("<html><body>the report</body></html>")
+    server = Server(root, backend="canvas")
+    try:
+        page = open_page(browser, server)
+        page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('links').text.includes('report of nf')",
+                               timeout=10_000)
+        code, body = http(server.base + "/reports/nf/index.html")
+        assert code == 200 and b"the report" in body
+        assert http(server.base + "/reports/nf/../../../etc/passwd")[0] == 404
+        assert http(server.base + "/reports/nope/index.html")[0] == 404
+    finally:
+        server.close()

@@ -151,6 +151,9 @@ def test_cut_offs_of_a_horizon_offset_by_a_known_throw():
     assert cut["y_footwall_m"] == pytest.approx(0.0, abs=1.0)
     assert st.fault_throw([{"horizon": k, "throw_m": v, "heave_m": v / 2} for k, v in enumerate([10, 90, 100, 110, 500])]) \
         == (110.0, 55.0)  # one absurd cut-off does not make the maximum
+    assert st.fault_throw([{"horizon": 3, "throw_m": 80.0, "heave_m": 30.0}]) == (80.0, 30.0)
+    assert st.fault_throw([{"horizon": 3, "throw_m": 80.0, "heave_m": 30.0},
+                           {"horizon": 4, "throw_m": 90.0, "heave_m": 35.0}]) == (90.0, 35.0)
 
 
 def test_a_wedge_of_known_slopes():
