@@ -466,3 +466,15 @@ def test_a_runs_report_is_linked_and_served(tmp_path, browser):
         assert http(server.base + "/reports/nope/index.html")[0] == 404
     finally:
         server.close()
+
+
+def test_the_faults_toggle_draws_the_measured_traces(served, browser):
+    server, root = served
+    page = open_page(browser, server)
+    select_rows(page, "normal-fault")
+    page.get_by_role("button", name="faults").click()
+    page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('faults-0').data.xs.length > 0", timeout=60_000)
+    labels = page.evaluate("() => Bokeh.documents[0].get_model_by_name('fault-labels-0').data.text")
+    assert labels and all(t.startswith("F") and "°" in t for t in labels)
+    page.get_by_role("button", name="faults").click()
+    page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('faults-0').data.xs.length == 0", timeout=10_000)
