@@ -4,9 +4,4 @@
 :mod:`cdem_engine.synthetic` makes kinematic (non-DEM) runs of known deformation.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
-
-try:
-    __version__ = _version("cdem-toolkit")
-except PackageNotFoundError:
-    __version__ = "0.0.0+unknown"
+from cdem_post.shared.version import __version__  # noqa: F401  (the toolkit's one version)

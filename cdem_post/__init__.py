@@ -6,11 +6,18 @@
 """
 
 import cdem_post.shared.threads  # noqa: F401  (before any parallel kernel compiles)
-from importlib.metadata import PackageNotFoundError, version as _version
 
 from cdem_post.errors import CdemInputError, IdentityError
 from cdem_post.importer import import_run
 from cdem_post.run import Increment, Run, open_run as open
+from cdem_post.shared.version import __version__
+
+
+def show(*runs, **kw):
+    """An interactive viewer of runs, inline in Jupyter (:func:`cdem_post.notebook.show`)."""
+    from cdem_post.notebook import show as _show
+
+    return _show(*runs, **kw)
 
 
 def from_arrays(increments, parameters: dict | None = None) -> Run:
@@ -19,9 +26,6 @@ def from_arrays(increments, parameters: dict | None = None) -> Run:
 
     return Run(ArrayReader(increments, parameters))
 
-try:
-    __version__ = _version("cdem-toolkit")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
 
-__all__ = ["open", "from_arrays", "import_run", "Run", "Increment", "CdemInputError", "IdentityError", "__version__"]
+__all__ = ["open", "from_arrays", "import_run", "show", "Run", "Increment", "CdemInputError", "IdentityError",
+           "__version__"]

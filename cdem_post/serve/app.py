@@ -38,122 +38,18 @@ import numpy as np
 
 from cdem_post.render import elements as el
 from cdem_post.render.compare import displacements, nearest_increment
-from cdem_post.render.figure import LABELS, element_colors, quantity
+from cdem_post.render.figure import LABELS, quantity
+from cdem_post.serve.drawing import (BACKENDS, COLORS, drawing_figure, element_data, empty_elements, empty_faults,
+                                     fault_data, fit_data, free_box, keep_scale, layer_legend, palette, view_source)
 from cdem_post.shared.markers import request_stop
 
-COLORS = ("layer", "displacement", "gamma_max", "uplift", "sigma_1")
+__all__ = ["Page", "make_document", "BACKENDS", "COLORS", "element_data", "fault_data"]
+
 MAX_PANELS = 4
 SESSION_POLL_MS = 1000
 PLAY_MS = 350
-BACKENDS = ("webgl", "canvas")
-#: the drawing frame's fraction of padding around the free elements in the first view
-FIT_PADDING = 0.03
 #: a run's report, looked for in its folder and linked from the page
 REPORT = os.path.join("report", "index.html")
-
-#: keeps one metre the same number of pixels along x and y: on a new fit request (``view.data.fit``
-#: grows) or when the frame's size changes while the view is the fitted one, the ranges are set to
-#: contain the free elements' box at equal scale; otherwise y is re-spanned to the x scale. Reset
-#: returns to the fit (reset_start / reset_end).
-FIT_JS = """
-const w = fig.inner_width, h = fig.inner_height;
-if (!(w > 0 && h > 0)) { return; }
-const v = view.data;
-const home = isFinite(v.home_x0[0]) && Math.abs(xr.start - v.home_x0[0]) < 1e-6 * Math.abs(v.home_x1[0] - v.home_x0[0])
-             && Math.abs(xr.end - v.home_x1[0]) < 1e-6 * Math.abs(v.home_x1[0] - v.home_x0[0]);
-const refit = cb_obj === view || home || v.fitted[0] !== v.fit[0];
-if (refit) {
-  const pad = v.pad[0];
-  const sx = (v.x1[0] - v.x0[0]) * (1 + 2 * pad), sy = (v.y1[0] - v.y0[0]) * (1 + 2 * pad);
-  const scale = Math.max(sx / w, sy / h);
-  const cx = 0.5 * (v.x0[0] + v.x1[0]), cy = 0.5 * (v.y0[0] + v.y1[0]);
-  const x0 = cx - 0.5 * scale * w, x1 = cx + 0.5 * scale * w, y0 = cy - 0.5 * scale * h, y1 = cy + 0.5 * scale * h;
-  xr.setv({start: x0, end: x1, reset_start: x0, reset_end: x1});
-  yr.setv({start: y0, end: y1, reset_start: y0, reset_end: y1});
-  v.home_x0 = [x0]; v.home_x1 = [x1]; v.fitted = [v.fit[0]];
-} else {
-  const scale = (xr.end - xr.start) / w, cy = 0.5 * (yr.start + yr.end);
-  yr.setv({start: cy - 0.5 * scale * h, end: cy + 0.5 * scale * h});
-}
-"""
-
-
-def rgba_uint32(rgba: np.ndarray) -> np.ndarray:
-    """RGBA floats (n, 4) in 0..1 → Bokeh's packed 0xRRGGBBAA colours (sent as one binary array)."""
-    c = np.clip(np.round(np.asarray(rgba) * 255), 0, 255).astype(np.uint32)
-    return (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]
-
-
-def element_data(run, index: int, color: str, reference: str, norm=None) -> dict[str, np.ndarray]:
-    """Columns of one increment for the page: present elements' x, y, radius (m), colour, and for the
-    hover their row, layer and coloured value (the layer number when coloured by layer).
-
-    float32 for drawing (a millimetre at 50 km) halves what goes over the websocket."""
-    inc = run[index]
-    rgba, _, _ = element_colors(run, inc, color, reference, norm)
-    keep = inc.present
-    value = inc.layer if color == "layer" else quantity(run, index, reference, color)
-    return {"x": np.asarray(inc.x[keep], np.float32), "y": np.asarray(inc.y[keep], np.float32),
-            "r": np.asarray(inc.radius[keep], np.float32), "color": rgba_uint32(rgba[keep]),
-            "row": np.flatnonzero(keep).astype(np.int32), "layer": np.asarray(inc.layer[keep], np.int32),
-            "value": np.asarray(np.asarray(value, dtype=float)[keep], np.float32)}
-
-
-def free_box(inc) -> tuple[float, float, float, float]:
-    """(x0, x1, y0, y1) of the free elements' disks (m): what the first view fits."""
-    m = inc.present & ~inc.is_wall
-    if not m.any():
-        m = inc.present
-    x, y, r = inc.x[m], inc.y[m], inc.radius[m]
-    return float(np.min(x - r)), float(np.max(x + r)), float(np.min(y - r)), float(np.max(y + r))
-
-
-def fault_data(run, index: int) -> tuple[dict, dict]:
-    """(traces, labels): the measured faults of one increment as Bokeh multi-line columns (xs, ys,
-    colour: cyan active, grey inactive) and label columns (x, y, text) at their tops."""
-    from cdem_post.analysis.structures import structure
-    from cdem_post.render.structures import FAULT_COLOR, INACTIVE_COLOR, fault_label
-
-    faults = structure(run, index).faults
-    xs, ys, colors, lx, ly, text = [], [], [], [], [], []
-    for _, f in faults.iterrows():
-        xy = np.asarray(f["geometry"].coords)
-        xs.append(xy[:, 0])
-        ys.append(xy[:, 1])
-        colors.append(FAULT_COLOR if f["active"] else INACTIVE_COLOR)
-        lx.append(float(xy[0, 0]))
-        ly.append(float(xy[0, 1]))
-        text.append(fault_label(f))
-    return {"xs": xs, "ys": ys, "color": colors}, {"x": lx, "y": ly, "text": text}
-
-
-def palette(cmap_name: str, n: int = 256) -> list[str]:
-    """A matplotlib colour map as Bokeh's list of hex colours."""
-    import matplotlib
-    import matplotlib.colors as mcolors
-
-    cmap = matplotlib.colormaps[cmap_name]
-    return [mcolors.to_hex(cmap(k / (n - 1))) for k in range(n)]
-
-
-def layer_legend(params: dict, runs) -> str:
-    """HTML legend of cdem's layer colours (the bands, growth sequences, weak interval, walls)."""
-    def swatch(rgba, text, alpha=1.0):
-        r, g, b = (int(round(255 * c)) for c in rgba[:3])
-        return (f"<span style='display:inline-block;margin-right:14px'><span style='display:inline-block;width:14px;"
-                f"height:14px;background:rgba({r},{g},{b},{alpha});border:1px solid #555;vertical-align:middle'>"
-                f"</span> {html.escape(text)}</span>")
-
-    items = [swatch(el.YELLOW, "pre-growth layers 1–2, 5–6, … (2 per band)"),
-             swatch(el.RED, "layers 3–4, 7–8, …")]
-    layers = np.concatenate([r[-1].layer for r in runs]) if runs else np.zeros(0, int)
-    if (layers > el.PREGROWTH_LAYERS).any():
-        items += [swatch(el.GROWTH_LOWER[0], "growth strata, lower sequence"),
-                  swatch(el.GROWTH_UPPER[0], "upper sequence")]
-    if str(params.get("weak_interval", "none")) in ("lower", "upper"):
-        items.append(swatch(el.YELLOW, f"weak interval ({params.get('weak_interval')}, translucent)", 0.45))
-    items.append(swatch(el.WALL, "walls (layer ≤ 0)"))
-    return "<div style='font-size:12px'><b>layers</b>: " + "".join(items) + "</div>"
 
 
 class Page:
@@ -191,18 +87,13 @@ class Page:
         self.panels = row(name="panels", sizing_mode="stretch_width")
         self.below = row(name="below", sizing_mode="stretch_width")
         # one source per panel slot for the whole session: rebuilding the panels keeps their names unique
-        self.pool = [ColumnDataSource({"x": [], "y": [], "r": [], "color": np.zeros(0, np.uint32), "row": [], "layer": [],
-                                       "value": []}, name=f"elements-{k}") for k in range(MAX_PANELS)]
-        self.fault_pool = [(ColumnDataSource({"xs": [], "ys": [], "color": []}, name=f"faults-{k}"),
-                            ColumnDataSource({"x": [], "y": [], "text": []}, name=f"fault-labels-{k}"))
-                           for k in range(MAX_PANELS)]
+        self.pool = [empty_elements(f"elements-{k}") for k in range(MAX_PANELS)]
+        self.fault_pool = [empty_faults(k) for k in range(MAX_PANELS)]
         self.series_pool = [(ColumnDataSource({"x": [], "y": []}, name=f"series-{k}"),
                              ColumnDataSource({"x": [], "y": []}, name=f"series-now-{k}")) for k in range(MAX_PANELS)]
         self.mohr = {"circles": ColumnDataSource({"xs": [], "ys": []}, name="mohr-circles"),
                      "envelope": ColumnDataSource({"x": [], "y": []}, name="mohr-envelope")}
-        # the free elements' box the first view fits (FIT_JS); fit grows to ask for a new fit
-        self.view = ColumnDataSource({"x0": [0.0], "x1": [1.0], "y0": [0.0], "y1": [1.0], "pad": [FIT_PADDING],
-                                      "fit": [0], "fitted": [-1], "home_x0": [np.nan], "home_x1": [np.nan]}, name="view")
+        self.view = view_source()
         self.fault_cache: dict = {}
         self.names: list[str] = []
         self.versions: dict = {r.name: r.version for r in registry.snapshot()}
@@ -265,27 +156,14 @@ class Page:
         """The session's panels, made once (rebuilding the layout only shows and titles them, so every model
         keeps its name and the scale callback its figure): per slot a drawing with its colour bar and hover,
         the fault layer, and the time-series figure under it; and one Mohr figure."""
-        from bokeh.models import BoxZoomTool, ColorBar, CustomJS, HoverTool, LinearColorMapper
+        from bokeh.models import LinearColorMapper
         from bokeh.plotting import figure
 
         self.mapper = LinearColorMapper(palette=palette("viridis"), low=0, high=1, name="color-mapper")
         self.figures, self.colorbars, self.series_figures = [], [], []
         for k in range(MAX_PANELS):
-            fig = figure(x_range=self.x_range, y_range=self.y_range, output_backend=self.backend,
-                         sizing_mode="stretch_width", height=480, min_width=300, name=f"panel-{k}",
-                         tools="pan,wheel_zoom,reset,save", active_scroll="wheel_zoom",
-                         x_axis_label="x (m)", y_axis_label="y (m)")
-            fig.add_tools(BoxZoomTool(match_aspect=True))
-            disks = fig.circle(x="x", y="y", radius="r", fill_color="color", line_color=None, source=self.pool[k])
-            fig.add_tools(HoverTool(renderers=[disks], tooltips=[("row", "@row"), ("layer", "@layer"),
-                                                                  ("radius", "@r{0.0} m"), ("value", "@value{0.000}")]))
-            traces, labels = self.fault_pool[k]
-            fig.multi_line(xs="xs", ys="ys", line_color="black", line_width=5, source=traces)
-            fig.multi_line(xs="xs", ys="ys", line_color="color", line_width=3, source=traces)
-            fig.text(x="x", y="y", text="text", source=labels, text_font_size="9pt", x_offset=4, y_offset=-6,
-                     background_fill_color="white", background_fill_alpha=0.8)
-            bar = ColorBar(color_mapper=self.mapper, title="", name=f"colorbar-{k}", width=14, visible=False)
-            fig.add_layout(bar, "right")
+            fig, bar = drawing_figure(self.x_range, self.y_range, self.pool[k], self.fault_pool[k], self.mapper,
+                                      self.backend, f"panel-{k}", f"colorbar-{k}")
             self.colorbars.append(bar)
             self.figures.append(fig)
             line, now = self.series_pool[k]
@@ -302,11 +180,7 @@ class Page:
                               line_dash="dashed")
         # every panel has the first one's frame (equal widths in the row, the same axes and colour bar), so
         # one callback on the first keeps the scale of all
-        fit = CustomJS(args={"fig": self.figures[0], "xr": self.x_range, "yr": self.y_range, "view": self.view},
-                       code=FIT_JS)
-        self.figures[0].js_on_change("inner_width", fit)
-        self.figures[0].js_on_change("inner_height", fit)
-        self.view.js_on_change("data", fit)
+        keep_scale(self.figures[0], self.x_range, self.y_range, self.view)
 
     def build_panels(self) -> None:
         names = self.selected_names()
@@ -334,15 +208,11 @@ class Page:
 
     def request_fit(self, runs) -> None:
         """Fit the first view to the free elements of the shown runs (the browser does it at true scale)."""
-        boxes = np.array([free_box(r[-1]) for r in runs])
-        x0, x1, y0, y1 = boxes[:, 0].min(), boxes[:, 1].max(), boxes[:, 2].min(), boxes[:, 3].max()
-        # until the browser reports the frame, ranges at the box's own proportions
-        pad = FIT_PADDING * max(x1 - x0, y1 - y0)
-        self.x_range.update(start=x0 - pad, end=x1 + pad)
-        self.y_range.update(start=y0 - pad, end=y1 + pad)
-        fit = int(self.view.data["fit"][0]) + 1
-        self.view.data = {"x0": [x0], "x1": [x1], "y0": [y0], "y1": [y1], "pad": [FIT_PADDING], "fit": [fit],
-                          "fitted": list(self.view.data["fitted"]), "home_x0": [np.nan], "home_x1": [np.nan]}
+        data = fit_data(self.view, [free_box(r[-1]) for r in runs])
+        # until the browser reports the frame, the ranges of the box itself
+        self.x_range.update(start=data["x0"][0], end=data["x1"][0])
+        self.y_range.update(start=data["y0"][0], end=data["y1"][0])
+        self.view.data = data
 
     def _series_figures(self, runs) -> list:
         """The time-series panel under each drawing, or the Mohr circles of several biaxial runs."""
