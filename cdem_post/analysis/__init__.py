@@ -7,7 +7,8 @@ are NaN for elements that did not exist, or were absent, at the reference.
 from cdem_post.analysis.displacement import displacement, resolve_reference
 from cdem_post.analysis.strain import strain, strain_arrays
 from cdem_post.analysis.stress import principal_stress, region_average_stress, stress
+from cdem_post.analysis.structures import Structure, StructureRules, structure
 from cdem_post.analysis.uplift import symmetric_limits, uplift
 
 __all__ = ["displacement", "resolve_reference", "strain", "strain_arrays", "stress", "principal_stress",
-           "region_average_stress", "uplift", "symmetric_limits"]
+           "region_average_stress", "uplift", "symmetric_limits", "structure", "Structure", "StructureRules"]

@@ -174,8 +174,15 @@ def biaxial_calibration(runs: list[Run], sigma_3: str = "confining") -> tuple[pd
         σ3 at failure: the applied confining pressure (default, as the paper; ``confining_pressure``
         of each run's parameters), or the sample's measured lateral stress.
 
-    Returns (curves with a ``run`` column — their ``differential_stress_pa`` is σa − σ3 with the σ3
-    chosen —, failure points one row per run, fit).
+    Returns
+    -------
+    curves : DataFrame
+        :func:`biaxial_curve` of every run, with a ``run`` column; their ``differential_stress_pa``
+        is σa − σ3 with the σ3 chosen.
+    points : DataFrame
+        The failure points, one row per run.
+    fit : MohrCoulombFit
+        The envelope: bulk cohesion and friction angle.
     """
     if sigma_3 not in SIGMA_3_CHOICES:
         raise CdemInputError(f"sigma_3 {sigma_3!r}: expected 'confining' or 'measured'")
