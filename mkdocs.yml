@@ -1,7 +1,5 @@
 site_name: cdem toolkit
 site_description: Post-processing, structure measurement and a numba engine for 2-D discrete element models of tectonic structures
-repo_url: https://github.com/cdem-toolkit/cdem-toolkit
-edit_uri: ""
 docs_dir: docs
 strict: true
 theme:

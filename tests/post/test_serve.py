@@ -77,15 +77,18 @@ class Server:
             self.proc.kill()
 
 
-@pytest.fixture
-def served(tmp_path):
+def serve_samples(tmp_path, *names, backend: str = "webgl"):
+    """(server, root): copies of the named sample runs (without their stores) served from tmp_path/runs."""
     root = tmp_path / "runs"
     root.mkdir()
-    shutil.copytree(ROOT / "sample_runs" / "normal-fault", root / "normal-fault",
-                    ignore=shutil.ignore_patterns(".cdem"))
-    shutil.copytree(ROOT / "sample_runs" / "reverse-fault", root / "reverse-fault",
-                    ignore=shutil.ignore_patterns(".cdem"))
-    server = Server(root)
+    for name in names:
+        shutil.copytree(ROOT / "sample_runs" / name, root / name, ignore=shutil.ignore_patterns(".cdem"))
+    return Server(root, backend=backend), root
+
+
+@pytest.fixture
+def served(tmp_path):
+    server, root = serve_samples(tmp_path, "normal-fault", "reverse-fault")
     yield server, root
     server.close()
 
@@ -371,10 +374,7 @@ def test_the_drawing_is_at_true_proportions_in_every_window(tmp_path, browser):
 
 
 def test_first_view_fits_the_free_elements_of_the_detachment(tmp_path, browser):
-    root = tmp_path / "runs"
-    root.mkdir()
-    shutil.copytree(ROOT / "sample_runs" / "detachment", root / "detachment", ignore=shutil.ignore_patterns(".cdem"))
-    server = Server(root, backend="canvas")
+    server, root = serve_samples(tmp_path, "detachment", backend="canvas")
     try:
         page = open_page(browser, server)
         page.wait_for_timeout(800)
@@ -393,10 +393,7 @@ def test_each_colouring_has_its_key(tmp_path, browser):
     from cdem_post.render.figure import LABELS
     from cdem_post.serve.app import COLORS
 
-    root = tmp_path / "runs"
-    root.mkdir()
-    shutil.copytree(ROOT / "sample_runs" / "biaxial", root / "biaxial", ignore=shutil.ignore_patterns(".cdem"))
-    server = Server(root, backend="canvas")
+    server, _ = serve_samples(tmp_path, "biaxial", backend="canvas")
     try:
         page = open_page(browser, server)
         legend = "() => Bokeh.documents[0].get_model_by_name('legend').text"
