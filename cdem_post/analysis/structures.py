@@ -421,8 +421,8 @@ def _cutoffs(fault: _Fault, pieces, r: float, rules: StructureRules) -> list[dic
 
 def _extended_end(piece, trace, skip_m: float, until_m: float):
     """Where the line fitted to a piece (given end first) between ``skip_m`` and ``until_m`` of length
-    from its end meets the fault trace's nearest stretch (the piece's end itself when the piece is
-    too short to skip, or the line runs parallel to the fault)."""
+    from its end meets the fault trace's nearest stretch (the piece's end itself when the line runs
+    (nearly) parallel to the fault and meets it more than ``until_m`` away)."""
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(piece, axis=0).T))])
     seg = piece[(s >= skip_m) & (s <= until_m)]
     if len(seg) < 2:
@@ -437,7 +437,9 @@ def _extended_end(piece, trace, skip_m: float, until_m: float):
     if abs(np.linalg.det(m)) < 1e-6 * np.hypot(*e):
         return piece[0]
     a, _ = np.linalg.solve(m, q0 - c)
-    return c + a * direction
+    cut = c + a * direction
+    # a line nearly parallel to the fault meets it far away: the end itself is the better cut-off then
+    return cut if np.hypot(*(cut - piece[0])) <= until_m else piece[0]
 
 
 def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: StructureRules, r: float,
