@@ -39,7 +39,8 @@ def test_show_draws_every_present_element_at_its_true_radius(sample):
 
     other = cdem_post.open(REPO / "sample_runs" / "reverse-fault", use_store=False)
     viewer = cdem_post.show(sample, other)
-    figs = [m for m in viewer.layout.select({"type": Figure}) if (m.name or "").startswith("drawing-")]
+    figs = sorted((m for m in viewer.layout.select({"type": Figure}) if (m.name or "").startswith("drawing-")),
+                  key=lambda m: m.name)
     assert len(figs) == 2
     for fig, run, source in zip(figs, (sample, other), viewer.sources):
         (glyph,) = [r for r in fig.renderers if isinstance(getattr(r, "glyph", None), Circle)]

@@ -368,6 +368,19 @@ def test_the_drawing_is_at_true_proportions_in_every_window(tmp_path, browser):
                 width, height = {"wide": (25_000.0, 2_500.0), "tall": (5_000.0, 10_000.0)}[name]
                 assert f["x0"] <= 0 and f["x1"] >= width and f["y0"] <= 0 and f["y1"] >= height
                 assert min((f["x1"] - f["x0"]) / width, (f["y1"] - f["y0"]) / height) < 1.1
+            # zoom with the wheel: still one scale; reset: back to the first view
+            box = page.locator(".bk-Figure").first.bounding_box()
+            page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+            page.mouse.wheel(0, -400)
+            page.wait_for_timeout(500)
+            (g,) = page.evaluate(PANELS)
+            assert g["x1"] - g["x0"] < 0.9 * (f["x1"] - f["x0"])  # it zoomed in
+            assert abs((g["iw"] / (g["x1"] - g["x0"])) / (g["ih"] / (g["y1"] - g["y0"])) - 1) < 0.02
+            page.locator(".bk-tool-icon-reset").first.click()
+            page.wait_for_timeout(500)
+            (h,) = page.evaluate(PANELS)
+            assert h["x0"] == pytest.approx(f["x0"]) and h["x1"] == pytest.approx(f["x1"])
+            assert h["y0"] == pytest.approx(f["y0"]) and h["y1"] == pytest.approx(f["y1"])
             page.close()
     finally:
         server.close()
