@@ -30,7 +30,7 @@ import pandas as pd
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import cdem_post  # noqa: E402
-from cdem_engine import writers  # noqa: E402  (the bench writes folders as the engine does)
+from cdem_post.shared import runfolder  # noqa: E402  (the bench writes folders as the engine does)
 
 
 def make_folder(folder: str, increments: int, elements: int) -> list[str]:
@@ -41,7 +41,7 @@ def make_folder(folder: str, increments: int, elements: int) -> list[str]:
     for k in range(increments):
         cols["x"] = cols["x"] + rng.normal(0, 1, elements)
         cols["y"] = cols["y"] + rng.normal(0, 1, elements)
-        paths.append(writers.write_increment(folder, k, k * 100, k * 1.0, k * 10.0, cols))
+        paths.append(runfolder.write_increment(folder, k, k * 100, k * 1.0, k * 10.0, cols))
     return paths
 
 

@@ -36,7 +36,7 @@ from matplotlib.patches import Circle  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import cdem_post  # noqa: E402
-from cdem_engine import writers  # noqa: E402
+from cdem_post.shared import runfolder  # noqa: E402
 from cdem_post.render import elements as el  # noqa: E402
 from cdem_post.watch import Watcher  # noqa: E402
 
@@ -91,7 +91,7 @@ def watch_latency(n: int, repeats: int = 3) -> list[float]:
         png = os.path.join(work, "newest.png")
         done = {}
         w = Watcher(folder, png=png)
-        writers.write_increment(folder, 0, 0, 0.0, 0.0, cols)
+        runfolder.write_increment(folder, 0, 0, 0.0, 0.0, cols)
         w.scan()  # warm: the reader, the store and the renderer
 
         original = w.scan
@@ -108,7 +108,7 @@ def watch_latency(n: int, repeats: int = 3) -> list[float]:
         time.sleep(0.5)
         latencies = []
         for k in range(1, repeats + 1):
-            data = writers.format_increment(k, k, float(k), float(k), {**cols, "x": cols["x"] + k})
+            data = runfolder.format_increment(k, k, float(k), float(k), {**cols, "x": cols["x"] + k})
             tmp = os.path.join(folder, f".modelresults{k}.txt.tmp")
             with open(tmp, "wb") as fh:
                 fh.write(data)

@@ -26,7 +26,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from cdem_engine import writers  # noqa: E402  (writes the folder as the engine does)
+from cdem_post.shared import runfolder  # noqa: E402  (writes the folder as the engine does)
 from tests.post.test_serve import BROWSER_ARGS, CHROMIUM, COUNTER, DRAWN, Server  # noqa: E402
 
 
@@ -47,7 +47,7 @@ def main() -> None:
     cols = {"x": rng.uniform(0, 50_000, n), "y": rng.uniform(0, 7_500, n),
             "radius": rng.choice([12.5, 18.75, 25.0, 31.25], n), "layer": rng.integers(1, 25, n)}
     for k in range(2):
-        writers.write_increment(folder, k, k * 100, k * 1.0, k * 10.0, cols)
+        runfolder.write_increment(folder, k, k * 100, k * 1.0, k * 10.0, cols)
     medians = {}
     k = 2
     for backend in ("webgl", "canvas"):
@@ -62,7 +62,7 @@ def main() -> None:
                 for _ in range(args.repeat):
                     cols["x"] = cols["x"] + 1.0
                     t0 = time.perf_counter()
-                    writers.write_increment(folder, k, k * 100, k * 1.0, k * 10.0, cols)  # temp file + rename
+                    runfolder.write_increment(folder, k, k * 100, k * 1.0, k * 10.0, cols)  # temp file + rename
                     page.wait_for_function(f"() => ({COUNTER})().includes('increment {k} ') && ({DRAWN})(0) == {n}",
                                            polling=10, timeout=30_000)
                     latencies.append(time.perf_counter() - t0)

@@ -1,6 +1,6 @@
 """cdem_engine — writes cdem2D-style run folders (docs/FORMAT.md).
 
-:mod:`cdem_engine.writers` is the reference writer of the run-folder format;
+:mod:`cdem_post.shared.runfolder` is the reference writer of the run-folder format;
 :mod:`cdem_engine.synthetic` makes kinematic (non-DEM) runs of known deformation.
 """
 

@@ -25,7 +25,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from cdem_engine.setup import DAMPING_PER_RADIUS, KN_PER_RADIUS, RADIUS_FRACTIONS
-from cdem_engine.writers import atomic_write
+from cdem_post.shared.runfolder import atomic_write
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.model import PREGROWTH_LAYERS
 
@@ -162,7 +162,7 @@ def write_assembly(path, x, y, r, note: str) -> str:
 
 def read_assembly(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Read ``x y radius`` (or more columns; the first three are used) in metres."""
-    from cdem_post.readers._table import parse_table
+    from cdem_post.shared.table import parse_table
 
     table = parse_table(path)
     if table.values.shape[1] < 3:

@@ -241,7 +241,7 @@ def _segments_cross(p1, p2, q1, q2) -> bool:
 def read_fault_file(path, width_m: float, height_m: float):
     """Vertices (x y in metres, one per line, from the top down) of an irregular fault, validated."""
     from cdem_post.errors import CdemInputError
-    from cdem_post.readers._table import parse_table
+    from cdem_post.shared.table import parse_table
 
     table = parse_table(path)
     if table.values.shape[1] != 2:

@@ -138,7 +138,7 @@ def cmd_run(args) -> int:
     sim = Simulation(params, args.out)
     if args.summary_only:
         sim.initialise()
-        from cdem_engine.writers import PARAMETERS_FILE
+        from cdem_post.shared.runfolder import PARAMETERS_FILE
 
         sys.stdout.write(open(os.path.join(args.out, PARAMETERS_FILE)).read())
         print(os.path.abspath(args.out))
@@ -157,18 +157,18 @@ def cmd_run(args) -> int:
 
 
 def cmd_stop(args) -> int:
-    from cdem_engine import writers
+    from cdem_post.shared import runfolder
 
-    from cdem_post.shared.markers import STATUS_MARKERS, run_status
+    from cdem_post.shared.runfolder import STATUS_MARKERS, run_status
 
     folder = args.folder
-    if not os.path.isfile(os.path.join(folder, writers.RUNTIME_FILE)):
+    if not os.path.isfile(os.path.join(folder, runfolder.RUNTIME_FILE)):
         raise CdemInputError("is not a cdem-engine run folder (no runtime.txt)", folder)
     status = run_status(folder)
     if status != "running":
         state = "already stopped" if status == "stopped" else status
         raise CdemInputError(f"the run is {state} ({STATUS_MARKERS[status]}); nothing to stop", folder)
-    path = writers.request_stop(folder, "requested by cdem-engine stop")
+    path = runfolder.request_stop(folder, "requested by cdem-engine stop")
     print("stop requested; the engine stops within one chunk of steps and writes run_stopped.txt", file=sys.stderr)
     print(os.path.abspath(path))
     return 0

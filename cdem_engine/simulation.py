@@ -30,26 +30,24 @@ uninterrupted one and writes the same increments.
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import sys
-import tempfile
 import time as _time
 
 import numpy as np
 from tqdm import tqdm
 
 import cdem_post.shared.threads  # noqa: F401  (OpenMP first, before kernels compile)
-from cdem_engine import kernels, writers
+from cdem_engine import kernels
+from cdem_post.shared import runfolder
 from cdem_engine.assembly import layers_of, packed_assembly, write_assembly
 from cdem_engine.boundaries import Biaxial, confining_forces, make_boundary, overburden_forces
 from cdem_engine.setup import COHESION_LAWS, Derived, Parameters, derive, format_runtime
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.model import PREGROWTH_LAYERS, weak_layers
 
-CHECKPOINT = "checkpoint.npz"
-BIAXIAL_TABLE = "biaxial.csv"
-ASSEMBLY_FILE = "assembly.txt"
 K_START = 16
 UPDATE_CHUNK = 50  # steps between updates of surface/edge forces and erosion
 STOP_CHECK = 2000  # at most this many steps between looks for a stop request
@@ -427,22 +425,22 @@ class Simulation:
         }
 
     def write_start_files(self) -> None:
-        writers.atomic_write(os.path.join(self.folder, writers.RUNTIME_FILE),
+        runfolder.atomic_write(os.path.join(self.folder, runfolder.RUNTIME_FILE),
                              format_runtime(self.p, "runtime of this run (cdem-engine run)"))
-        writers.write_key_values(os.path.join(self.folder, writers.PARAMETERS_FILE), self.summary(),
+        runfolder.write_key_values(os.path.join(self.folder, runfolder.PARAMETERS_FILE), self.summary(),
                                  "Summary (cdem-engine): everything derived at initialisation\n"
                                  "SI units: m, s, kg (per m of thickness), N/m, N s/m, Pa")
         free = ~self.wall
-        write_assembly(os.path.join(self.folder, ASSEMBLY_FILE), self.x[free], self.y[free], self.radius[free],
+        write_assembly(os.path.join(self.folder, runfolder.ASSEMBLY_FILE), self.x[free], self.y[free], self.radius[free],
                        f"the assembly of this run, from {self.assembly_source}")
-        writers.remove_markers(self.folder, writers.COMPLETE_MARKER, writers.FAILED_MARKER, writers.STOPPED_MARKER,
-                               writers.STOP_REQUEST)
+        runfolder.remove_markers(self.folder, runfolder.COMPLETE_MARKER, runfolder.FAILED_MARKER, runfolder.STOPPED_MARKER,
+                               runfolder.STOP_REQUEST)
 
     def write_increment(self) -> str:
         cols = {"x": self.x, "y": self.y, "radius": np.where(self.active, self.radius, 0.0), "layer": self.layer}
         if self.stress:
             cols.update(sxx=self.sxx, syy=self.syy, sxy=self.sxy)
-        path = writers.write_increment(self.folder, self.number, self.step, self.step * self.d.dt_s,
+        path = runfolder.write_increment(self.folder, self.number, self.step, self.step * self.d.dt_s,
                                        self.displacement_at(self.step), cols)
         if self.biaxial:
             self.write_biaxial_row()
@@ -452,9 +450,9 @@ class Simulation:
     def write_biaxial_row(self) -> None:
         """One row of biaxial.csv: the sample's stress over its bulk area (σ1 = the axial load over the
         cross-section), the applied confining pressure and the sample's size (SI units)."""
-        from cdem_post.analysis.stress import average_stress
+        from cdem_post.shared.stress import average_stress
 
-        path = os.path.join(self.folder, BIAXIAL_TABLE)
+        path = os.path.join(self.folder, runfolder.BIAXIAL_TABLE)
         sel = ~self.wall & self.active
         avg = average_stress(self.x, self.y, self.radius, self.sxx, self.syy, self.sxy, sel, "bulk")
         length = self.sample_length()
@@ -468,23 +466,22 @@ class Simulation:
                   "syy_pa,sxy_pa,axial_stress_pa,lateral_stress_pa,axial_load_n_per_m,differential_stress_pa\n")
         old = open(path).read() if os.path.exists(path) and self.number > 0 else header
         keep = [l for l in old.splitlines(True) if l == header or int(l.split(",")[0]) < self.number]
-        writers.atomic_write(path, "".join(keep) + row)
+        runfolder.atomic_write(path, "".join(keep) + row)
 
     STATE = ("x", "y", "vx", "vy", "fx", "fy", "ex", "ey", "radius", "active", "x_ref", "y_ref", "sxx", "syy",
              "sxy", "nb", "nbn", "xs", "flags", "layer", "wall", "group", "inv_mass", "mu_scale", "strength_scale",
              "weak")
 
     def save_checkpoint(self) -> None:
-        fd, tmp = tempfile.mkstemp(prefix=".checkpoint.", suffix=".npz", dir=self.folder)
-        os.close(fd)
         meta = np.array([self.step, self.number, self.K, self.paused, self.sed_events], np.int64)
-        np.savez(tmp, meta=meta, sample_length0=self.sample_length0, runtime=format_runtime(self.p, "checkpoint"),
+        buf = io.BytesIO()
+        np.savez(buf, meta=meta, sample_length0=self.sample_length0, runtime=format_runtime(self.p, "checkpoint"),
                  sea_level0=np.nan if self.sea_level0 is None else self.sea_level0,
                  **{k: getattr(self, k) for k in self.STATE})
-        os.replace(tmp, os.path.join(self.folder, CHECKPOINT))
+        runfolder.atomic_write(os.path.join(self.folder, runfolder.CHECKPOINT_FILE), buf.getvalue())  # fsync, rename
 
     def load_checkpoint(self) -> None:
-        path = os.path.join(self.folder, CHECKPOINT)
+        path = os.path.join(self.folder, runfolder.CHECKPOINT_FILE)
         if not os.path.exists(path):
             raise CdemInputError("has no checkpoint to resume from (start the run without --resume)", self.folder)
         with np.load(path) as ck:
@@ -534,7 +531,7 @@ class Simulation:
             if resume:
                 self.initialise(write=False)
                 self.load_checkpoint()
-                writers.remove_markers(self.folder, writers.STOPPED_MARKER, writers.STOP_REQUEST)
+                runfolder.remove_markers(self.folder, runfolder.STOPPED_MARKER, runfolder.STOP_REQUEST)
             else:
                 self.initialise()
             self._loop(progress, on_increment)
@@ -544,10 +541,10 @@ class Simulation:
         except (CdemInputError, KeyboardInterrupt):
             raise
         except Exception as exc:  # a crash: say so in the folder, keep what was written
-            writers.write_failed(self.folder, f"{type(exc).__name__}: {exc}")
+            runfolder.write_failed(self.folder, f"{type(exc).__name__}: {exc}")
             raise
         gone = int((~self.wall & ~self.active).sum())
-        writers.write_complete(self.folder, f"run complete: {self.number + 1} increments, step {self.step}"
+        runfolder.write_complete(self.folder, f"run complete: {self.number + 1} increments, step {self.step}"
                                + (f"; {gone} free elements removed (eroded, or fell out of the model)" if gone else ""))
         return self.folder
 
@@ -564,8 +561,8 @@ class Simulation:
         else:
             self.save_checkpoint()
             what = "in equilibration: checkpoint only, no increment"
-        os.unlink(os.path.join(self.folder, writers.STOP_REQUEST))
-        writers.write_stopped(self.folder, f"run stopped at step {self.step} (model time {self.step * self.d.dt_s:.1f} "
+        os.unlink(os.path.join(self.folder, runfolder.STOP_REQUEST))
+        runfolder.write_stopped(self.folder, f"run stopped at step {self.step} (model time {self.step * self.d.dt_s:.1f} "
                                            f"s), {what}; continue with cdem-engine run ... --resume")
 
     def _run_to(self, target: int, bar, rest: bool = False, stress_at_target: bool = False) -> None:
@@ -575,7 +572,7 @@ class Simulation:
         the same chunks; a stop request raises :class:`StopRequested` between them.
         """
         while self.step < target:
-            if os.path.exists(os.path.join(self.folder, writers.STOP_REQUEST)):
+            if os.path.exists(os.path.join(self.folder, runfolder.STOP_REQUEST)):
                 raise StopRequested
             self.remove_lost()
             chunk = min(target - self.step, STOP_CHECK - self.step % STOP_CHECK)

@@ -36,7 +36,8 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
-from cdem_engine.writers import COMPLETE_MARKER, FAILED_MARKER, atomic_write
+from cdem_post.shared import runfolder
+from cdem_post.shared.runfolder import FAILED_MARKER, atomic_write
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.cluster import close_client, make_client
 
@@ -145,15 +146,15 @@ def fixed_settings(fixed: dict) -> list[str]:
     return [f"{k}={v}" for k, v in fixed.items()]
 
 
-def run_status(folder: str) -> str:
-    """done, failed, partial (a checkpoint to resume from) or new."""
-    if os.path.exists(os.path.join(folder, COMPLETE_MARKER)):
+def task_status(folder: str) -> str:
+    """A sweep task's state, from its folder (:func:`cdem_post.shared.runfolder.run_status`): done, partial
+    (a checkpoint to resume from), failed or new."""
+    status = runfolder.run_status(folder)
+    if status == "complete":
         return "done"
-    if os.path.exists(os.path.join(folder, "checkpoint.npz")):
+    if runfolder.can_resume(folder):
         return "partial"
-    if os.path.exists(os.path.join(folder, FAILED_MARKER)):
-        return "failed"
-    return "new"
+    return "failed" if status == "failed" else "new"
 
 
 def run_one(base: str | None, settings: tuple[str, ...], folder: str, threads: int) -> dict:
@@ -167,10 +168,10 @@ def run_one(base: str | None, settings: tuple[str, ...], folder: str, threads: i
     try:
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         params = read_runtime(base, list(settings))
-        resume = run_status(folder) == "partial"
+        resume = task_status(folder) == "partial"
         if not resume and os.path.isdir(folder):  # a failed or empty earlier attempt: start clean
             for f in os.listdir(folder):
-                if f.startswith("modelresults") or f in (FAILED_MARKER, "checkpoint.npz"):
+                if f.startswith(runfolder.INCREMENT_NAME.split("{")[0]) or f in (FAILED_MARKER, runfolder.CHECKPOINT_FILE):
                     os.unlink(os.path.join(folder, f))
         sim = Simulation(params, folder)
         sim.run(resume=resume, progress=False)
@@ -216,7 +217,7 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
     todo = []
     for v in sweep.variants:
         folder = os.path.join(out_dir, v.name)
-        if run_status(folder) == "done":
+        if task_status(folder) == "done":
             results.setdefault(v.name, {"status": "done", "error": ""})
             continue
         todo.append(v)

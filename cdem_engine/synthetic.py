@@ -23,7 +23,7 @@ signed distance from the fault): a localised, known shear zone; ``zone_m = 0`` g
 (a step). Increment 0 is the initial state, increment 1 ends a short "equilibration" (a uniform
 vertical compaction of ``compaction`` strain), then each increment adds ``display_interval_m`` of D.
 
-The folder is written with :mod:`cdem_engine.writers`, exactly like an engine run, and its
+The folder is written with :mod:`cdem_post.shared.runfolder`, exactly like an engine run, and its
 ``model_parameters.txt`` says ``generator = synthetic-kinematic`` so nobody mistakes it for DEM.
 :func:`expected_faults` gives what a structure analysis should measure on it.
 """
@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from cdem_engine import writers
+from cdem_post.shared import runfolder
 from cdem_engine.assembly import relaxed_packing
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.model import PREGROWTH_LAYERS
@@ -223,7 +223,7 @@ def write_synthetic(folder: str | os.PathLike, p: SyntheticFault = SyntheticFaul
         "boundary_displacement_total_m": p.display_interval_m * p.increments,
         **{f"synthetic_{k}": v for k, v in params.items()},
     }
-    writers.write_key_values(os.path.join(folder, writers.PARAMETERS_FILE), summary,
+    runfolder.write_key_values(os.path.join(folder, runfolder.PARAMETERS_FILE), summary,
                              "Summary of a synthetic kinematic run (no DEM physics): cdem-engine synthetic\n"
                              "lengths in metres, angles in degrees")
     for k in range(n_total):
@@ -232,9 +232,9 @@ def write_synthetic(folder: str | os.PathLike, p: SyntheticFault = SyntheticFaul
         ux, uy = displacement_field(p, x0, y0, d)
         xs = x0 + ux
         ys = y0 * (1 - settle * ~is_wall) + uy
-        writers.write_increment(folder, k, step=k * 1000, time_s=k * 10.0, displacement=d,
+        runfolder.write_increment(folder, k, step=k * 1000, time_s=k * 10.0, displacement=d,
                                 columns={"x": xs, "y": ys, "radius": radius, "layer": layers})
-    writers.write_complete(folder, f"synthetic run complete: {n_total} increments")
+    runfolder.write_complete(folder, f"synthetic run complete: {n_total} increments")
     return folder
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cdem_engine import writers
+from cdem_post.shared import runfolder
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO.parent / "shared" / "data"
@@ -39,10 +39,10 @@ def write_run(folder: Path, counts=(50, 50, 60), seed: int = 0, stress: bool = F
     for k, n in enumerate(counts):
         cols = {c: v[:n].copy() for c, v in base.items()}
         cols["x"] = round6(cols["x"] + 10.0 * k)
-        writers.write_increment(folder, k, step=100 * k, time_s=2.5 * k, displacement=10.0 * k, columns=cols)
+        runfolder.write_increment(folder, k, step=100 * k, time_s=2.5 * k, displacement=10.0 * k, columns=cols)
         out.append(cols)
     if parameters is not None:
-        writers.write_key_values(folder / writers.PARAMETERS_FILE, parameters, "test parameters")
+        runfolder.write_key_values(folder / runfolder.PARAMETERS_FILE, parameters, "test parameters")
     return out
 
 

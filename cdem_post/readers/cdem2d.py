@@ -26,15 +26,14 @@ import os
 import re
 
 from cdem_post.errors import CdemInputError
-from cdem_post.readers import _table
+from cdem_post.shared import table as _table
 from cdem_post.readers.base import (FrameInfo, RawIncrement, Reader, layout_for, parse_column_map,
                                     select_columns, stat_frame)
 from cdem_post.readers.parameters import read_key_values
-from cdem_post.shared.markers import COMPLETE_MARKER, FAILED_MARKER
+from cdem_post.shared import runfolder
+from cdem_post.shared.runfolder import COMPLETE_MARKER, FAILED_MARKER
 
-DEFAULT_PATTERN = "modelresults*.txt"
-PARAMETERS_FILE = "model_parameters.txt"
-RUNTIME_FILE = "runtime.txt"
+DEFAULT_PATTERN = runfolder.INCREMENT_PATTERN
 
 _INT = re.compile(r"(\d+)")
 
@@ -113,7 +112,7 @@ class Cdem2DFolderReader(Reader):
 
     def parameters(self) -> dict:
         params: dict = {}
-        for name in (RUNTIME_FILE, PARAMETERS_FILE):  # the summary wins over the input
+        for name in (runfolder.RUNTIME_FILE, runfolder.PARAMETERS_FILE):  # the summary wins over the input
             p = os.path.join(self.path, name)
             if os.path.isfile(p):
                 params.update(read_key_values(p))

@@ -22,7 +22,7 @@ import os
 import numpy as np
 
 from cdem_post.errors import CdemInputError
-from cdem_post.readers import _table
+from cdem_post.shared import table as _table
 from cdem_post.readers.base import CORE_COLUMNS, FrameInfo, RawIncrement, Reader, check_core, stat_frame
 
 LAYOUTS = {4: "points", 6: "cdem"}

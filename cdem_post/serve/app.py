@@ -41,7 +41,7 @@ from cdem_post.render.compare import displacements, nearest_increment
 from cdem_post.render.figure import LABELS, quantity
 from cdem_post.serve.drawing import (BACKENDS, COLORS, drawing_figure, element_data, empty_elements, empty_faults,
                                      fault_data, fit_data, free_box, keep_scale, layer_legend, palette, view_source)
-from cdem_post.shared.markers import request_stop
+from cdem_post.shared.runfolder import request_stop
 
 __all__ = ["Page", "make_document", "BACKENDS", "COLORS", "element_data", "fault_data"]
 

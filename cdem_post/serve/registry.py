@@ -22,8 +22,9 @@ import time
 from dataclasses import asdict, dataclass, field, replace
 
 from cdem_post.errors import CdemInputError
-from cdem_post.readers.cdem2d import DEFAULT_PATTERN, PARAMETERS_FILE, RUNTIME_FILE
-from cdem_post.shared.markers import run_status
+from cdem_post.readers.cdem2d import DEFAULT_PATTERN
+from cdem_post.shared.runfolder import PARAMETERS_FILE, RUNTIME_FILE
+from cdem_post.shared.runfolder import run_status
 
 
 @dataclass

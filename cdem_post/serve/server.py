@@ -11,7 +11,7 @@ from urllib.parse import unquote
 
 from cdem_post.errors import CdemInputError
 from cdem_post.serve.registry import Registry
-from cdem_post.shared.markers import request_stop
+from cdem_post.shared.runfolder import request_stop
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 TOKEN_COOKIE = "cdem_token"

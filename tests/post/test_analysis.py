@@ -13,7 +13,7 @@ from cdem_post.analysis.calibration import (biaxial_calibration, fit_mohr_coulom
 from cdem_post.analysis.displacement import resolve_reference
 from cdem_post.errors import CdemInputError
 from cdem_post.export import export_sspx
-from cdem_engine import writers
+from cdem_post.shared import runfolder
 
 
 def translating_run(n_inc=8, n=20, eq=2, growth_at=5):
@@ -212,8 +212,8 @@ def synthetic_biaxial(folder, confining, peak, n_inc=12, eq=2):
         axial = confining + (peak - confining) * frac
         cols = {"x": x, "y": y, "radius": r, "layer": lay, "sxx": np.full(n, confining * per_element),
                 "syy": np.full(n, axial * per_element), "sxy": np.zeros(n)}
-        writers.write_increment(folder, k, k, float(k), strain, cols)
-    writers.write_key_values(folder / "model_parameters.txt", {"equilibration_increment": eq, "boundary": "biaxial",
+        runfolder.write_increment(folder, k, k, float(k), strain, cols)
+    runfolder.write_key_values(folder / "model_parameters.txt", {"equilibration_increment": eq, "boundary": "biaxial",
                                                                "confining_pressure": confining}, "biaxial")
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cdem_post
-from cdem_engine import writers
+from cdem_post.shared import runfolder
 from cdem_post.cli import main
 from cdem_post.errors import CdemInputError
 from cdem_post.export import point_data, to_dump, to_vtk
@@ -26,7 +26,7 @@ def growth_run(tmp_path):
                      parameters={"equilibration_increment": 1, "max_radius_m": 125.0})
     last = dict(cols[-1], radius=cols[-1]["radius"].copy())
     last["radius"][7] = 0.0
-    writers.write_increment(folder, 2, step=200, time_s=5.0, displacement=20.0, columns=last)
+    runfolder.write_increment(folder, 2, step=200, time_s=5.0, displacement=20.0, columns=last)
     return folder
 
 

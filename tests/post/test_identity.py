@@ -7,7 +7,7 @@ import pytest
 
 import cdem_post
 from cdem_post.errors import IdentityError
-from cdem_engine import writers
+from cdem_post.shared import runfolder
 from tests.conftest import make_elements, round6, write_run
 
 
@@ -24,7 +24,7 @@ def test_radius_zero_is_absent(tmp_path):
     cols = make_elements(10)
     cols["radius"] = cols["radius"].copy()
     cols["radius"][3] = 0.0
-    writers.write_increment(folder.mkdir() or folder, 0, 0, 0.0, 0.0, cols)
+    runfolder.write_increment(folder.mkdir() or folder, 0, 0, 0.0, 0.0, cols)
     inc = cdem_post.open(folder)[0]
     assert inc.present.tolist() == [k != 3 for k in range(10)]
 
@@ -37,14 +37,14 @@ def _shrinking(tmp_path, permute):
     gx, gy = np.meshgrid(np.arange(6) * 300.0, np.arange(5) * 300.0)
     base = {"x": gx.ravel(), "y": gy.ravel(), "radius": np.full(30, 100.0),
             "layer": np.repeat(np.arange(1, 6), 6)}
-    writers.write_increment(folder, 0, 0, 0.0, 0.0, base)
+    runfolder.write_increment(folder, 0, 0, 0.0, 0.0, base)
     moved = {k: v.copy() for k, v in base.items()}
     moved["x"] = round6(moved["x"] + rng.uniform(-20, 20, 30))
-    writers.write_increment(folder, 1, 1, 1.0, 1.0, moved)
+    runfolder.write_increment(folder, 1, 1, 1.0, 1.0, moved)
     keep = np.array([k for k in range(30) if k not in (4, 17)])
     order = rng.permutation(keep) if permute else keep
     shrunk = {k: v[order] for k, v in moved.items()}
-    writers.write_increment(folder, 2, 2, 2.0, 2.0, shrunk)
+    runfolder.write_increment(folder, 2, 2, 2.0, 2.0, shrunk)
     return folder, moved, order
 
 
@@ -75,8 +75,8 @@ def test_ambiguous_match_is_refused(tmp_path):
     folder.mkdir()
     base = {"x": np.array([0.0, 50.0, 1000.0]), "y": np.zeros(3), "radius": np.full(3, 100.0),
             "layer": np.ones(3, int)}
-    writers.write_increment(folder, 0, 0, 0.0, 0.0, base)
+    runfolder.write_increment(folder, 0, 0, 0.0, 0.0, base)
     two = {"x": np.array([25.0, 26.0]), "y": np.zeros(2), "radius": np.full(2, 100.0), "layer": np.ones(2, int)}
-    writers.write_increment(folder, 1, 1, 1.0, 1.0, two)
+    runfolder.write_increment(folder, 1, 1, 1.0, 1.0, two)
     with pytest.raises(IdentityError, match="match the same element"):
         cdem_post.open(folder, identity="match")[1]

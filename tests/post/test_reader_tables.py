@@ -7,7 +7,7 @@ import pytest
 
 import cdem_post
 from cdem_post.errors import CdemInputError
-from cdem_post.readers import _table
+from cdem_post.shared import table as _table
 from cdem_post.shared import scratch as scratch_mod
 from tests.conftest import FTB
 from tests.post.reader_conformance import ReaderConformance

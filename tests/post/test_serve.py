@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import cdem_post
-from cdem_engine import writers
+from cdem_post.shared import runfolder
 
 ROOT = Path(__file__).resolve().parents[2]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -145,7 +145,7 @@ def test_a_new_increment_shows_within_3_seconds(served, browser):
     cols = {"x": np.asarray(last.x) + 5.0, "y": np.asarray(last.y), "radius": np.asarray(last.radius),
             "layer": np.asarray(last.layer)}
     t0 = time.perf_counter()
-    writers.write_increment(folder, last.number + 1, int(last.step) + 100, float(last.time) + 10.0,
+    runfolder.write_increment(folder, last.number + 1, int(last.step) + 100, float(last.time) + 10.0,
                             float(last.displacement) + 100.0, cols)
     page.wait_for_function(f"() => ({COUNTER})().includes('increment {last.number + 1}')", timeout=3_000)
     assert time.perf_counter() - t0 < 3.0
@@ -321,8 +321,8 @@ def block_run(folder: Path, width_m: float, height_m: float, marker_r: float = 4
             "radius": np.r_[np.full(x.size, 50.0), marker_r, np.full(wx.size, 50.0)],
             "layer": np.r_[((y // (height_m / 24)) + 1).astype(int), 26, np.zeros(wx.size, int)]}
     for k in range(2):
-        writers.write_increment(folder, k, k, float(k), 10.0 * k, cols)
-    writers.write_complete(folder, "done")
+        runfolder.write_increment(folder, k, k, float(k), 10.0 * k, cols)
+    runfolder.write_complete(folder, "done")
     return cols
 
 

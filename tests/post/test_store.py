@@ -10,7 +10,7 @@ import pytest
 import cdem_post
 from cdem_post import importer, store as store_mod
 from cdem_post.errors import CdemInputError
-from cdem_engine import writers
+from cdem_post.shared import runfolder
 from tests.conftest import make_elements, write_run
 
 
@@ -27,8 +27,8 @@ def test_grown_folder_parses_only_new_increments(tmp_path, monkeypatch):
     write_run(folder, counts=(20, 20, 20))
     cdem_post.import_run(folder, progress=False)
     cols = make_elements(25, seed=9)
-    writers.write_increment(folder, 3, 300, 7.5, 30.0, cols)
-    writers.write_increment(folder, 4, 400, 10.0, 40.0, cols)
+    runfolder.write_increment(folder, 3, 300, 7.5, 30.0, cols)
+    runfolder.write_increment(folder, 4, 400, 10.0, 40.0, cols)
     parsed_files = []
     real = importer._read_stable
 
@@ -50,7 +50,7 @@ def test_rewritten_file_is_parsed_again(tmp_path):
     write_run(folder, counts=(20, 20, 20))
     cdem_post.import_run(folder, progress=False)
     cols = make_elements(20, seed=11)
-    path = writers.write_increment(folder, 2, 200, 5.0, 20.0, cols)
+    path = runfolder.write_increment(folder, 2, 200, 5.0, 20.0, cols)
     os.utime(path, ns=(1, 1))  # a different mtime even on coarse clocks
     run = cdem_post.open(folder)
     assert run.stored == 2  # the store no longer vouches for increment 2
@@ -79,7 +79,7 @@ def test_interrupted_append_leaves_previous_store_valid(tmp_path, monkeypatch):
     write_run(folder, counts=(20, 20))
     res = cdem_post.import_run(folder, progress=False)
     before = [np.array(inc.values) for inc in res.run]
-    writers.write_increment(folder, 2, 200, 5.0, 20.0, make_elements(20, seed=2))
+    runfolder.write_increment(folder, 2, 200, 5.0, 20.0, make_elements(20, seed=2))
 
     def killed(*a, **k):
         raise KeyboardInterrupt  # dies after data + index are written, before the superblock
@@ -115,7 +115,7 @@ def test_half_written_last_file_is_left_for_later(tmp_path):
     (folder / "modelresults2.txt").write_text("# increment 2 step 1 time 1 displacement 1 elements 20\n1 2 0.1 1\n3 4")
     res = cdem_post.import_run(folder, progress=False)
     assert res.parsed == 2 and "modelresults2.txt not imported yet" in res.pending
-    writers.write_complete(folder)
+    runfolder.write_complete(folder)
     with pytest.raises(CdemInputError):  # a finished run has no excuse for a broken file
         cdem_post.import_run(folder, progress=False)
 
@@ -148,7 +148,7 @@ def test_compaction_when_mostly_dead_space(tmp_path):
     size0 = os.path.getsize(res.store_path)
     increment = 3000 * 4 * 8  # a rewritten increment 1: every column new
     for k in range(6):
-        path = writers.write_increment(folder, 1, 1, 1.0, 1.0, make_elements(3000, seed=20 + k))
+        path = runfolder.write_increment(folder, 1, 1, 1.0, 1.0, make_elements(3000, seed=20 + k))
         os.utime(path, ns=(10 + k, 10 + k))
         cdem_post.import_run(folder, progress=False)
     appended_only = size0 + 6 * increment  # what the file would be without compaction
@@ -165,7 +165,7 @@ def test_unchanged_columns_are_stored_once(tmp_path):
     for k in range(10):  # positions move, radius and layer stay
         cols = dict(cols, x=np.round(cols["x"] + 1.0, 6))
         xs.append(cols["x"])
-        writers.write_increment(folder, k, k, float(k), float(k), cols)
+        runfolder.write_increment(folder, k, k, float(k), float(k), cols)
     res = cdem_post.import_run(folder, progress=False)
     st = store_mod.Store.open(res.store_path)
     blocks = {name: {e["blocks"][j] for e in st.entries} for j, name in enumerate(st.entries[0]["columns"])}
@@ -178,7 +178,7 @@ def test_unchanged_columns_are_stored_once(tmp_path):
     # an eroded element (radius 0) starts a new radius block
     cols["radius"] = cols["radius"].copy()
     cols["radius"][7] = 0.0
-    writers.write_increment(folder, 10, 10, 10.0, 10.0, cols)
+    runfolder.write_increment(folder, 10, 10, 10.0, 10.0, cols)
     res = cdem_post.import_run(folder, progress=False)
     st = store_mod.Store.open(res.store_path)
     assert st.entries[10]["blocks"][2] != st.entries[9]["blocks"][2]

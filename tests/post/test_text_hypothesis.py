@@ -7,7 +7,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cdem_post.errors import CdemInputError
-from cdem_post.readers import _table, _text
+from cdem_post.shared import table as _table
+from cdem_post.shared import text as _text
 from cdem_post.readers.cdem2d import Cdem2DFolderReader
 
 FORMATS = ["%.6f", "%.17g", "%.6e", "%.3E", "%r", "%.4f", "%g", "%.12e"]

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import cdem_post
-from cdem_engine import writers
+from cdem_post.shared import runfolder
 from cdem_post.store import Store
 from cdem_post.watch import Watcher
 from tests.conftest import make_elements
@@ -81,7 +81,7 @@ def bad_writer(folder, plan, stop):
             with open(path, "w") as fh:
                 fh.write(body)
         time.sleep(plan["gap"])
-    writers.write_complete(folder)
+    runfolder.write_complete(folder)
     stop.set()
 
 
@@ -119,7 +119,7 @@ def test_watcher_keeps_a_png_of_the_newest_increment(tmp_path, color):
 
     def write(k, stretch=1.0):  # moved, the model's size unchanged (stretched: taller)
         moved = {**cols, "x": cols["x"] + 70.0 * k, "y": cols["y"] * stretch + 100.0 * k}
-        writers.write_increment(folder, k, k, float(k), 500.0 * k, moved)
+        runfolder.write_increment(folder, k, k, float(k), 500.0 * k, moved)
 
     write(0)
     write(1)
@@ -147,7 +147,7 @@ def test_viewer_widgets(tmp_path):
     folder = tmp_path / "v"
     folder.mkdir()
     for k in range(4):
-        writers.write_increment(folder, k, k, float(k), 10.0 * k, make_elements(30, seed=k))
+        runfolder.write_increment(folder, k, k, float(k), 10.0 * k, make_elements(30, seed=k))
     run = cdem_post.open(folder)
     v = Viewer(run, follow=True)
     assert v.index == 3 and "increment 3" in v.counter.get_text()
@@ -161,7 +161,7 @@ def test_viewer_widgets(tmp_path):
     v.radio.set_active(1)
     assert v.color == "displacement" and v.cax.get_visible()
     v.slider.set_val(3)
-    writers.write_increment(folder, 4, 4, 4.0, 40.0, make_elements(30, seed=4))
+    runfolder.write_increment(folder, 4, 4, 4.0, 40.0, make_elements(30, seed=4))
     v.tick()  # follows the live run to the new increment
     assert v.slider.valmax == 4 and v.index == 4
     # zoom is kept while stepping

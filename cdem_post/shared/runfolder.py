@@ -1,24 +1,59 @@
-"""The run-folder writer (docs/FORMAT.md): increments, summary, markers — each written atomically.
+"""The run folder (docs/FORMAT.md): its file names, its markers and the one status function, and the
+writer of its files — each written atomically.
 
-Every file is written to a hidden temporary name in the same folder, flushed, and renamed onto its
-final name, so a reader never sees a half-written file and a killed run loses nothing it had
-finished writing.
+What the engine writes and the post-processor reads, in one place. Every file is written to a hidden
+temporary name in the same folder, flushed, and renamed onto its final name, so a reader never sees a
+half-written file and a killed run loses nothing it had finished writing. A stop request is a file,
+not a signal, so a run on a cluster node can be stopped from a login node over a shared file system.
 """
 
 from __future__ import annotations
 
+import datetime
 import os
 from collections.abc import Mapping
 
 import numpy as np
 
-from cdem_post.shared.files import atomic_write  # noqa: F401  (the writer's, and re-exported for the engine)
-from cdem_post.shared.markers import (COMPLETE_MARKER, FAILED_MARKER, STOP_REQUEST,  # noqa: F401
-                                      STOPPED_MARKER, request_stop)
+from cdem_post.shared.files import atomic_write
 
+#: the increments: ``modelresults<N>.txt`` (N the display increment); the glob that finds them
 INCREMENT_NAME = "modelresults{number}.txt"
-PARAMETERS_FILE = "model_parameters.txt"
-RUNTIME_FILE = "runtime.txt"
+INCREMENT_PATTERN = "modelresults*.txt"
+PARAMETERS_FILE = "model_parameters.txt"  # the Summary: every derived quantity, key = value
+RUNTIME_FILE = "runtime.txt"  # the input, key = value
+ASSEMBLY_FILE = "assembly.txt"  # the packed assembly the run started from
+CHECKPOINT_FILE = "checkpoint.npz"  # the engine's state for --resume
+BIAXIAL_TABLE = "biaxial.csv"  # a biaxial test's sample stresses, increment by increment
+
+COMPLETE_MARKER = "run_complete.txt"
+FAILED_MARKER = "run_failed.txt"
+STOPPED_MARKER = "run_stopped.txt"
+STOP_REQUEST = "stop_requested.txt"
+#: what :func:`run_status` says: running (or about to start), or ended
+STATUSES = ("running", "complete", "failed", "stopped")
+#: the marker of each ended status, in the order they are looked for (a failure wins)
+STATUS_MARKERS = {"failed": FAILED_MARKER, "complete": COMPLETE_MARKER, "stopped": STOPPED_MARKER}
+
+
+def run_status(folder: str | os.PathLike) -> str:
+    """``complete``, ``failed`` or ``stopped`` from the folder's markers, else ``running``."""
+    for status, marker in STATUS_MARKERS.items():
+        if os.path.exists(os.path.join(folder, marker)):
+            return status
+    return "running"
+
+
+def can_resume(folder: str | os.PathLike) -> bool:
+    """The folder holds the engine's checkpoint of a run that did not complete."""
+    return run_status(folder) != "complete" and os.path.exists(os.path.join(folder, CHECKPOINT_FILE))
+
+
+def request_stop(folder: str | os.PathLike, reason: str = "requested") -> str:
+    """Ask the engine running in ``folder`` to stop (it looks between chunks of steps); returns the file."""
+    stamp = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    return atomic_write(os.path.join(folder, STOP_REQUEST), f"stop {reason} at {stamp}\n")
+
 
 #: printf formats of the increment columns: positions and radii to 1 µm, stress to 1 mPa
 COLUMN_FORMATS = {"x": "%.6f", "y": "%.6f", "radius": "%.6f", "layer": "%d",

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdem_post.errors import CdemInputError
-from cdem_post.readers import _text
+from cdem_post.shared import text as _text
 from cdem_post.shared.scratch import scratch
 
 
