@@ -10,8 +10,11 @@ on cdem2D's FTB.txt (42,409 elements) when ../shared/data/FTB.txt is there.
     pip install -e ".[bench]"      # ovito from PyPI (large: ~760 MB with PySide6)
     python bench/strain_vs_ovito.py
 
-Times are medians of 5 after a warm call, each side. Last line: ``speedup_vs_ovito: X`` (OVITO time
-/ ours at 1,000,000 elements; > 1 means faster).
+What is timed is what a picture asks for: OVITO computing its default outputs (shear and volumetric
+strain, no tensors), ours γmax and the dilatation (the light kernel) for the same elements — each
+call on a fresh run, so nothing remembered answers. Both are then asked for the full tensors once
+to compare them. Times are medians of 5 after a warm call, each side. Last line: ``speedup_vs_ovito:
+X``, the smaller of the two sizes' ratios (OVITO time / ours; > 1 means faster).
 """
 
 from __future__ import annotations
@@ -55,15 +58,20 @@ def median_of(fn, repeat=5):
     return float(np.median(times)), out
 
 
-def ours(X, Y, x, y):
-    """Time strain_arrays on an in-memory run: pairing, masks, the fit and every derived quantity."""
+def run_of(X, Y, x, y):
     n = X.size
-    run = cdem_post.from_arrays([dict(x=X, y=Y, radius=np.full(n, RADIUS), layer=np.ones(n, int)),
-                                 dict(x=x, y=y, radius=np.full(n, RADIUS), layer=np.ones(n, int))])
-    return median_of(lambda: strain_arrays(run, 1, 0, frame="lagrangian", cutoff_m=CUTOFF)[2])
+    return cdem_post.from_arrays([dict(x=X, y=Y, radius=np.full(n, RADIUS), layer=np.ones(n, int)),
+                                  dict(x=x, y=y, radius=np.full(n, RADIUS), layer=np.ones(n, int))])
 
 
-def ovito_pipeline(X, Y, x, y):
+def ours(X, Y, x, y, fields=("gamma_max", "dilatation")):
+    """Time strain_arrays on a fresh in-memory run each call: pairing, masks, the fit, the flags and
+    the ``fields`` asked for."""
+    return median_of(lambda: strain_arrays(run_of(X, Y, x, y), 1, 0, frame="lagrangian", cutoff_m=CUTOFF,
+                                           fields=fields)[2])
+
+
+def ovito_pipeline(X, Y, x, y, tensors=False):
     from ovito.data import DataCollection
     from ovito.modifiers import AtomicStrainModifier
     from ovito.pipeline import Pipeline, StaticSource
@@ -82,7 +90,7 @@ def ovito_pipeline(X, Y, x, y):
 
     pipe = Pipeline(source=StaticSource(data=collection(x, y)))
     pipe.modifiers.append(AtomicStrainModifier(cutoff=CUTOFF, reference=StaticSource(data=collection(X, Y)),
-                                               output_strain_tensors=True, select_invalid_particles=True))
+                                               output_strain_tensors=tensors, select_invalid_particles=True))
     return pipe
 
 
@@ -105,29 +113,35 @@ def main() -> None:
     except ImportError:
         sys.exit("ovito is not installed: pip install -e '.[bench]'")
     analytic = 0.5 * (F.T @ F - np.eye(2))
-    ratio = None
+    ratios = []
     for n in (100_000, 1_000_000):
         X, Y, x, y = packing(n)
-        t_ours, res = ours(X, Y, x, y)
-        t_ovito, data = run_ovito(X, Y, x, y)
+        t_ours, _ = ours(X, Y, x, y)
+        t_ovito, _ = run_ovito(X, Y, x, y)
+        # the full tensors, once, to compare
+        res = strain_arrays(run_of(X, Y, x, y), 1, 0, frame="lagrangian", cutoff_m=CUTOFF)[2]
+        data = ovito_pipeline(X, Y, x, y, tensors=True).compute()
         tensor = np.asarray(data.particles["Strain Tensor"])  # XX YY ZZ XY XZ YZ
         invalid = np.asarray(data.particles["Selection"]) != 0
         ok = res["valid"] & ~invalid
         diff = max(np.max(np.abs(tensor[ok, 0] - res["exx"][ok])), np.max(np.abs(tensor[ok, 1] - res["eyy"][ok])),
                    np.max(np.abs(tensor[ok, 3] - res["exy"][ok])))
         err = max(np.max(np.abs(res["exx"][ok] - analytic[0, 0])), np.max(np.abs(res["exy"][ok] - analytic[0, 1])))
-        print(f"{n:>9,} elements: ours {t_ours:.4f} s, OVITO {t_ovito:.4f} s, ratio {t_ovito / t_ours:.2f}; "
+        print(f"{n:>9,} elements (gamma_max + dilatation; OVITO's defaults): ours {t_ours:.4f} s, OVITO "
+              f"{t_ovito:.4f} s, ratio {t_ovito / t_ours:.2f}; "
               f"compared {ok.sum():,} fits: max |ours - OVITO| = {diff:.2e}, max |ours - analytic| = {err:.2e}; "
               f"invalid: ours {(~res['valid']).sum()}, OVITO {invalid.sum()}")
-        ratio = t_ovito / t_ours
+        ratios.append(t_ovito / t_ours)
     ftb = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "FTB.txt")
     if os.path.exists(ftb):
-        run = cdem_post.open(ftb, use_store=False)
-        run[0], run[1]
-        t, res = median_of(lambda: strain_arrays(run, 1, 0)[2])
-        print(f"FTB.txt ({len(run[1]):,} elements, Eulerian): ours {t:.4f} s, "
+        table = cdem_post.open(ftb, use_store=False)
+        frames = [dict(zip(("x", "y", "radius", "layer"), table[k].arrays[:4])) for k in (0, 1)]
+        t, res = median_of(lambda: strain_arrays(cdem_post.from_arrays(frames), 1, 0)[2])
+        print(f"FTB.txt ({len(table[1]):,} elements, Eulerian, every quantity): ours {t:.4f} s, "
               f"{int((~res['well_conditioned']).sum())} fits flagged")
-    print(f"speedup_vs_ovito: {ratio:.2f}")
+    t_full, _ = ours(*packing(1_000_000), fields=None)
+    print(f"the full table (every quantity, 20 columns) at 1,000,000 elements: ours {t_full:.4f} s")
+    print(f"speedup_vs_ovito: {min(ratios):.2f}")
 
 
 if __name__ == "__main__":

@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_reader_options(p)
     p.set_defaults(func=cmd_export_sspx)
 
-    from cdem_post.export import QUANTITIES
+    from cdem_post.analysis.quantities import QUANTITIES
 
     series_help = ("increments to export: all (default), 3,7,last, a range 1-last or a slice 2:10:2 (0-based)")
     quantity_help = ("comma-separated quantities (default displacement,gamma_max,uplift, and sigma_1 when the "

@@ -22,6 +22,7 @@ import pandas as pd
 
 from cdem_post.shared.files import atomic_write
 from cdem_post.analysis.displacement import displacement, parse_increments, resolve_index
+from cdem_post.analysis.quantities import QUANTITIES, check_stress, columns, quantity
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
 
@@ -96,27 +97,12 @@ def write_csv(df: pd.DataFrame, path) -> str:
 
 # -- ParaView and OVITO: VTK time series and LAMMPS text dumps ------------------------------------
 
-#: quantities the VTK and dump exports can add (point data), and where they come from
-QUANTITIES = {
-    "displacement": "ux_m, uy_m, u_m: displacement since the reference (m)",
-    "uplift": "uplift_m: vertical displacement since the reference (m, up positive)",
-    "gamma_max": "maximum shear strain (cdem's convention), NaN where the fit is ill-conditioned",
-    "gamma_max_inplane": "in-plane maximum shear strain",
-    "dilatation": "areal dilatation",
-    "rotation": "rotation_deg (counter-clockwise positive)",
-    "sigma_1": "sigma_1_pa (most compressive principal stress, Pa; needs stress columns)",
-    "sigma_3": "sigma_3_pa (Pa; needs stress columns)",
-    "mean_stress": "mean_stress_pa (Pa; needs stress columns)",
-    "differential_stress": "differential_stress_pa (Pa; needs stress columns)",
-}
+#: what the VTK and dump exports add unless told (σ1 too when the run has stress columns)
 DEFAULT_QUANTITIES = ("displacement", "gamma_max", "uplift")
-_STRAIN = {"gamma_max": "gamma_max", "gamma_max_inplane": "gamma_max_inplane", "dilatation": "dilatation",
-           "rotation": "rotation_deg"}
-_STRESS = {"sigma_1": "sigma_1_pa", "sigma_3": "sigma_3_pa", "mean_stress": "mean_stress_pa",
-           "differential_stress": "differential_stress_pa"}
 
 
 def _quantity_names(run: Run, quantities) -> tuple[str, ...]:
+    """The exported quantities (:data:`cdem_post.analysis.quantities.QUANTITIES`), in the registry's order."""
     if quantities is None:
         names = list(DEFAULT_QUANTITIES)
         if len(run) and run[-1].has_stress:
@@ -124,42 +110,19 @@ def _quantity_names(run: Run, quantities) -> tuple[str, ...]:
         return tuple(names)
     if isinstance(quantities, str):
         quantities = [q for q in quantities.split(",") if q.strip()]
-    names = tuple(q.strip() for q in quantities)
-    unknown = [q for q in names if q not in QUANTITIES]
-    if unknown:
-        raise CdemInputError(f"unknown quantity {unknown[0]!r}; expected any of {', '.join(QUANTITIES)}")
-    if any(q in _STRESS for q in names) and not all(inc.has_stress for inc in (run[0], run[-1])):
-        q = next(q for q in names if q in _STRESS)
-        raise CdemInputError(f"quantity {q!r} needs the stress columns sxx syy sxy, which this run's increments do "
-                             "not have (run the model with calculate_stress = true, or give --columns)", run.path)
-    return names
+    names = [quantity(q.strip()).name for q in quantities]
+    check_stress(run, names)
+    return tuple(n for n in QUANTITIES if n in names)
 
 
 def point_data(run: Run, current: int, reference="total", quantities=None, lag: int = 5) -> dict[str, np.ndarray]:
     """Per-element arrays of increment ``current`` for the exports: ``id`` (row + 1), ``radius_m``,
-    ``layer``, ``is_wall`` and the ``quantities`` (:data:`QUANTITIES`; NaN where undefined)."""
-    from cdem_post.analysis import strain, stress, uplift
-
-    names = _quantity_names(run, quantities)
+    ``layer``, ``is_wall`` and the columns of the ``quantities`` (SI; NaN where undefined)."""
     inc = run[current]
     out = {"id": np.arange(1, len(inc) + 1, dtype=np.int64), "radius_m": np.asarray(inc.radius, float),
            "layer": np.asarray(inc.layer, np.int64), "is_wall": inc.is_wall.astype(np.int64)}
-    if "displacement" in names:
-        d = displacement(run, current, reference, lag)
-        out.update(ux_m=d["ux_m"].to_numpy(), uy_m=d["uy_m"].to_numpy(), u_m=d["u_m"].to_numpy())
-    if "uplift" in names:
-        out["uplift_m"] = uplift(run, current, reference, lag)["uplift_m"].to_numpy()
-    wanted = [q for q in names if q in _STRAIN]
-    if wanted:
-        df = strain(run, current, reference, lag=lag)
-        ok = df["well_conditioned"].to_numpy()
-        for q in wanted:
-            out[_STRAIN[q]] = np.where(ok, df[_STRAIN[q]].to_numpy(), np.nan)
-    wanted = [q for q in names if q in _STRESS]
-    if wanted:
-        df = stress(run, current)
-        for q in wanted:
-            out[_STRESS[q]] = df[_STRESS[q]].to_numpy()
+    for name in _quantity_names(run, quantities):
+        out.update(columns(run, current, name, reference, lag))
     return out
 
 

@@ -160,7 +160,7 @@ def show(*runs, colors=SHOW_COLORS, reference="total", max_increments: int = 20,
 
     from cdem_post.errors import CdemInputError
     from cdem_post.render import elements as el
-    from cdem_post.render.figure import LABELS, quantity
+    from cdem_post.analysis.quantities import QUANTITIES, display_values, label
     from cdem_post.serve.drawing import (drawing_figure, element_data, empty_faults, fit_data, free_box, keep_scale,
                                          layer_legend, palette, view_source)
 
@@ -175,7 +175,7 @@ def show(*runs, colors=SHOW_COLORS, reference="total", max_increments: int = 20,
             usable.append(name)
             continue
         try:
-            values = np.concatenate([quantity(r, i, reference, name) for r, p in zip(runs, picks) for i in p])
+            values = np.concatenate([display_values(r, i, name, reference) for r, p in zip(runs, picks) for i in p])
         except CdemInputError:
             continue  # e.g. sigma_1 of a run without stress columns
         usable.append((name, values))
@@ -216,8 +216,7 @@ def show(*runs, colors=SHOW_COLORS, reference="total", max_increments: int = 20,
     counters = [[f"increment {r[i].number}" + ("" if r[i].displacement is None else f" · displacement "
                                                f"{r[i].displacement:,.4g}") for i in p] for r, p in zip(runs, picks)]
     keys = {name: {"low": float(norms[name][1].vmin), "high": float(norms[name][1].vmax),
-                   "palette": palette(el.QUANTITY_MAPS.get(name, ("viridis", False))[0]),
-                   "title": f"{LABELS.get(name, name)}, {reference}"} for name in norms}
+                   "palette": palette(QUANTITIES[name].cmap), "title": f"{label(name)}, {reference}"} for name in norms}
     legend = Div(text=layer_legend(runs[0].parameters, list(runs)) if start == "layer" else "")
     legend_html = layer_legend(runs[0].parameters, list(runs))
     counter = Div(text="<br>".join(c[-1] for c in counters))

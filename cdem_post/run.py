@@ -187,6 +187,7 @@ class Run(Sequence):
         self._cache_size = cache_size
         self._maps: dict[int, np.ndarray | None] = {}
         self._row_counts: dict[int, int] = {}  # increments parsed once: their row counts, for check_pair
+        self._results: OrderedDict[tuple, tuple[dict, int]] = OrderedDict()  # remembered(): key -> (value, bytes)
         self._frames: list[FrameInfo] = []
         self._stored = 0
         self._params: dict | None = None
@@ -247,6 +248,8 @@ class Run(Sequence):
             del self._maps[i]
         for i in [k for k in self._row_counts if k >= same]:
             del self._row_counts[i]
+        for key in [k for k in self._results if any(isinstance(v, int) and v >= same for v in k[1:3])]:
+            del self._results[key]  # a result of an increment that changed
         self._frames = frames
         self._stored = stored
         self._params = None
@@ -255,6 +258,32 @@ class Run(Sequence):
 
     def __len__(self) -> int:
         return len(self._frames)
+
+    #: the most that :meth:`remembered` keeps (bytes of arrays)
+    RESULTS_MAX_BYTES = 256 * 2 ** 20
+
+    def remembered(self, key: tuple, compute) -> dict:
+        """``compute()`` (a dict of arrays) the first time for ``key``, its remembered value afterwards.
+
+        ``key`` = (kind, current index, reference index, options...): an analysis' result of one pair
+        of increments, kept for the life of the run (least recently used first out beyond
+        :attr:`RESULTS_MAX_BYTES`; dropped when one of its increments' files changes). The arrays are
+        made read-only: callers share them."""
+        if key in self._results:
+            self._results.move_to_end(key)
+            return self._results[key][0]
+        value = compute()
+        size = 0
+        for a in value.values():
+            if isinstance(a, np.ndarray):
+                a.flags.writeable = False
+                size += a.nbytes
+        self._results[key] = (value, size)
+        total = sum(n for _, n in self._results.values())
+        while total > self.RESULTS_MAX_BYTES and len(self._results) > 1:
+            _, (_, n) = self._results.popitem(last=False)
+            total -= n
+        return value
 
     @cached_property
     def numbers(self) -> np.ndarray:

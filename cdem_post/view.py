@@ -7,7 +7,8 @@ matplotlib's toolbar; the zoomed view is kept while stepping through increments.
 
 from __future__ import annotations
 
-from cdem_post.render.figure import COLOR_CHOICES, LABELS, draw_increment
+from cdem_post.analysis.quantities import label
+from cdem_post.render.figure import COLOR_CHOICES, draw_increment
 from cdem_post.run import Run
 
 
@@ -53,7 +54,7 @@ class Viewer:
         scene = draw_increment(self.ax, self.run, index, self.color, self.reference)
         if scene.colorbar_mappable is not None:
             self.cax.set_visible(True)
-            self.fig.colorbar(scene.colorbar_mappable, cax=self.cax, label=LABELS.get(self.color, self.color))
+            self.fig.colorbar(scene.colorbar_mappable, cax=self.cax, label=label(self.color))
         else:
             self.cax.set_visible(False)
         if view is not None:  # the user zoomed or panned: keep that view

@@ -64,6 +64,9 @@ QUANTITIES = ("dudx", "dudy", "dvdx", "dvdy", "exx", "exy", "eyy", "e1", "e2", "
               "s2_angle_deg", "dilatation", "gamma_max", "gamma_max_inplane", "rotation_deg", "jacobian",
               "neighbours", "condition_number")
 _NQ = len(QUANTITIES)
+#: what the light kernel computes (the quantities of a picture: γmax, the dilatation) and the fit's
+#: own figures that decide whether it is well conditioned
+LIGHT = ("gamma_max", "dilatation", "jacobian", "condition_number", "neighbours")
 #: candidates a cell's 3 x 3 block may hold to be copied into the kernel's local buffer
 _BLOCK = 128
 
@@ -77,10 +80,9 @@ def _axis_deg(a):
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
-def _finite_strain(a, b, c, d, eulerian, out, i, rot_x):
-    """Write the strain quantities of gradient [[a, b], [c, d]] into out[:18, i], the two angles as
-    the arguments of their arctangents (out[11], out[12]: the axes; out[16], rot_x[i]: the rotation),
-    which :func:`_angles` turns into degrees after the kernel."""
+def _principal(a, b, c, d, eulerian):
+    """(exx, exy, eyy, λ1, λ2, s1, s2) of gradient [[a, b], [c, d]]: the finite strain tensor, its
+    principal strains and elongations (module docstring)."""
     sign = -1.0 if eulerian else 1.0
     exx = a + sign * 0.5 * (a * a + c * c)
     eyy = d + sign * 0.5 * (b * b + d * d)
@@ -92,18 +94,41 @@ def _finite_strain(a, b, c, d, eulerian, out, i, rot_x):
     if eulerian:
         s1 = 1.0 / np.sqrt(1.0 - 2.0 * l1) - 1.0
         s2 = 1.0 / np.sqrt(1.0 - 2.0 * l2) - 1.0
-        g11, g12, g21, g22 = 1.0 - a, -b, -c, 1.0 - d  # F^-1 = I - e
-        det = g11 * g22 - g12 * g21
-        f11, f12, f21, f22 = g22 / det, -g12 / det, -g21 / det, g11 / det
     else:
         s1 = np.sqrt(1.0 + 2.0 * l1) - 1.0
         s2 = np.sqrt(1.0 + 2.0 * l2) - 1.0
-        f11, f12, f21, f22 = 1.0 + a, b, c, 1.0 + d
-    # quadratic elongations Λ = (1+s)²; sqrt(Λa Λb) = (1+sa)(1+sb), so no square roots needed
+    return exx, exy, eyy, l1, l2, s1, s2
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _deformation(a, b, c, d, eulerian):
+    """The deformation gradient F (f11, f12, f21, f22): Lagrangian I + e, Eulerian (I − e)⁻¹."""
+    if eulerian:
+        g11, g12, g21, g22 = 1.0 - a, -b, -c, 1.0 - d  # F^-1 = I - e
+        det = g11 * g22 - g12 * g21
+        return g22 / det, -g12 / det, -g21 / det, g11 / det
+    return 1.0 + a, b, c, 1.0 + d
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _gamma_max(s1, s2):
+    """(γmax over the three principal directions, in-plane γmax) from the in-plane elongations.
+    Quadratic elongations Λ = (1+s)²; sqrt(Λa Λb) = (1+sa)(1+sb), so no square roots are needed."""
     t1 = 1.0 + s1
     t2 = 1.0 + s2
     tmax = max(t1, 1.0)
     tmin = min(t2, 1.0)
+    return (tmax * tmax - tmin * tmin) / (2.0 * tmax * tmin), (t1 * t1 - t2 * t2) / (2.0 * t1 * t2)
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _finite_strain(a, b, c, d, eulerian, out, i, rot_x):
+    """Write the strain quantities of gradient [[a, b], [c, d]] into out[:18, i], the two angles as
+    the arguments of their arctangents (out[11], out[12]: the axes; out[16], rot_x[i]: the rotation),
+    which :func:`_angles` turns into degrees after the kernel."""
+    exx, exy, eyy, l1, l2, s1, s2 = _principal(a, b, c, d, eulerian)
+    f11, f12, f21, f22 = _deformation(a, b, c, d, eulerian)
+    gmax, ginplane = _gamma_max(s1, s2)
     out[0, i] = a
     out[1, i] = b
     out[2, i] = c
@@ -118,11 +143,22 @@ def _finite_strain(a, b, c, d, eulerian, out, i, rot_x):
     out[11, i] = 2.0 * exy
     out[12, i] = exx - eyy
     out[13, i] = (1.0 + s1) * (1.0 + s2) - 1.0
-    out[14, i] = (tmax * tmax - tmin * tmin) / (2.0 * tmax * tmin)
-    out[15, i] = (t1 * t1 - t2 * t2) / (2.0 * t1 * t2)
+    out[14, i] = gmax
+    out[15, i] = ginplane
     out[16, i] = f21 - f12
     rot_x[i] = f11 + f22
     out[17, i] = f11 * f22 - f12 * f21
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _shear_and_dilatation(a, b, c, d, eulerian, out, i):
+    """Write γmax, the dilatation and det F of gradient [[a, b], [c, d]] into out[0:3, i] (the same
+    arithmetic as :func:`_finite_strain`, so the same numbers)."""
+    _, _, _, _, _, s1, s2 = _principal(a, b, c, d, eulerian)
+    f11, f12, f21, f22 = _deformation(a, b, c, d, eulerian)
+    out[0, i] = _gamma_max(s1, s2)[0]
+    out[1, i] = (1.0 + s1) * (1.0 + s2) - 1.0
+    out[2, i] = f11 * f22 - f12 * f21
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
@@ -157,11 +193,16 @@ def _range_sums(ax, ay, au, av, lo, hi, xi, yi, ui, vi, r2, acc):
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
-def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count, eulerian, out, count, sorted_,
-                   rot_x):
-    """Fit every element of the cell list and derive its strain into ``out`` (rows: QUANTITIES
-    without ``neighbours``, whose counts go to ``count``, int32; the angles as their arctangents'
-    arguments, see :func:`_finite_strain`).
+def _strain_kernel(points, cells, min_count, eulerian, light, out, count, sorted_, rot_x):
+    """Fit every element of the cell list and derive its strain into ``out``; its last row is the
+    fit's condition number, its other rows either every quantity of :data:`QUANTITIES` but
+    ``neighbours`` and ``condition_number`` (the angles as their arctangents' arguments, see
+    :func:`_finite_strain`), or with ``light`` only :data:`LIGHT` (γmax, dilatation, det F). The
+    neighbour counts go to ``count`` (int32).
+
+    ``points`` = (px, py, ux, uy, use): the fit's positions, the displacements and the elements fitted
+    and used as neighbours; ``cells`` = (start, order, cutoff, nx, ny): the cell list (read only; the
+    outputs are arguments of their own).
 
     Elements are visited cell by cell (in parallel over rows of cells) with cell-sorted copies of
     the arrays (``sorted_``, (4, len(order)) scratch); the candidates of a cell's 3 x 3 block are
@@ -173,11 +214,14 @@ def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count,
     allocations ask the kernel for huge pages: half the page-fault time of allocating them here;
     the scratch is reused from call to call.)
     """
+    px, py, ux, uy, use = points
+    start, order, cutoff, nx, ny = cells
     n = px.shape[0]
     m = order.shape[0]
+    rows = out.shape[0]  # the condition number is the last
     for i in prange(n):
         if not use[i]:
-            for q in range(19):
+            for q in range(rows):
                 out[q, i] = np.nan
             count[i] = 0
     sx = sorted_[0]
@@ -233,7 +277,7 @@ def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count,
                 i = order[k]
                 count[i] = np.int32(s)
                 if s < min_count:
-                    for q in range(19):
+                    for q in range(rows):
                         out[q, i] = np.nan
                     continue
                 mx /= s
@@ -248,11 +292,11 @@ def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count,
                 lmax = half_tr + rad
                 lmin = half_tr - rad
                 if lmin <= lmax / 1e12 or lmax <= 0.0:
-                    for q in range(18):
+                    for q in range(rows - 1):
                         out[q, i] = np.nan
-                    out[18, i] = np.inf
+                    out[rows - 1, i] = np.inf
                     continue
-                out[18, i] = lmax / lmin
+                out[rows - 1, i] = lmax / lmin
                 det = cxx * cyy - cxy * cxy
                 ixx = cyy / det
                 ixy = -cxy / det
@@ -261,8 +305,12 @@ def _strain_kernel(px, py, ux, uy, use, start, order, cutoff, nx, ny, min_count,
                 cuy = muy / s - mu * my
                 cvx = mvx / s - mv * mx
                 cvy = mvy / s - mv * my
-                _finite_strain(cux * ixx + cuy * ixy, cux * ixy + cuy * iyy, cvx * ixx + cvy * ixy,
-                               cvx * ixy + cvy * iyy, eulerian, out, i, rot_x)
+                a, b = cux * ixx + cuy * ixy, cux * ixy + cuy * iyy
+                c, d = cvx * ixx + cvy * ixy, cvx * ixy + cvy * iyy
+                if light:
+                    _shear_and_dilatation(a, b, c, d, eulerian, out, i)
+                else:
+                    _finite_strain(a, b, c, d, eulerian, out, i, rot_x)
 
 
 def _angles(out, rot_x):
@@ -286,7 +334,7 @@ def _angles_in_degrees(out):
 
 
 def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
-               min_count: int = MIN_NEIGHBOURS) -> dict[str, np.ndarray]:
+               min_count: int = MIN_NEIGHBOURS, fields=None) -> dict[str, np.ndarray]:
     """Least-squares strain of the ``use`` elements over each other (module docstring).
 
     Parameters
@@ -301,12 +349,18 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
         Neighbour distance (m), strict.
     frame : "eulerian" or "lagrangian"
         Which finite-strain formulas apply.
+    fields : iterable of str, optional
+        The quantities wanted. When they are all in :data:`LIGHT`, a kernel that computes and writes
+        only those (a fifth of the output, no angles) gives them — the same numbers.
 
     Returns
     -------
-    dict of (n,) arrays named by :data:`QUANTITIES` (NaN where not fitted; ``neighbours`` counts
-    the element itself, ``condition_number`` is inf for collinear neighbours).
+    dict of (n,) arrays named by :data:`QUANTITIES` (all of them, or :data:`LIGHT`; NaN where not
+    fitted; ``neighbours`` counts the element itself, ``condition_number`` is inf for collinear
+    neighbours).
     """
+    light = fields is not None and set(fields) <= set(LIGHT)
+    names = LIGHT if light else QUANTITIES
     if frame not in FRAMES:
         raise CdemInputError(f"frame {frame!r}: expected 'eulerian' or 'lagrangian'")
     px, py, ux, uy = (np.ascontiguousarray(a, dtype=np.float64) for a in (px, py, ux, uy))
@@ -315,7 +369,7 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
         raise CdemInputError(f"strain cutoff {cutoff!r} m: expected a positive distance")
     n = px.size
     x0, y0, x1, y1, nuse = masked_bounds(px, py, use)
-    out = np.empty((_NQ - 1, n))
+    out = np.empty((len(names) - 1, n))
     count = np.empty(n, np.int32)
     if nuse == 0:
         out.fill(np.nan)
@@ -332,11 +386,12 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
         m = order.size
         work = scratch(4 * m + n)  # the cell-sorted copies (4, m), then the rotation's arctangent x (n)
         rot_x = work[4 * m:]
-        _strain_kernel(px, py, ux, uy, use, start, order, float(cutoff), nx, ny, int(min_count), frame == "eulerian",
-                       out, count, work[:4 * m].reshape(4, m), rot_x)
-        _angles(out, rot_x)
+        _strain_kernel((px, py, ux, uy, use), (start, order, float(cutoff), nx, ny), int(min_count),
+                       frame == "eulerian", light, out, count, work[:4 * m].reshape(4, m), rot_x)
+        if not light:
+            _angles(out, rot_x)
     rows = iter(out)
-    return {name: count if name == "neighbours" else next(rows) for name in QUANTITIES}
+    return {name: count if name == "neighbours" else next(rows) for name in names}
 
 
 def max_radius_of(run: Run, *increments) -> float:
@@ -353,8 +408,12 @@ def max_radius_of(run: Run, *increments) -> float:
 
 def strain_arrays(run: Run, current=-1, reference="total", frame: str = "eulerian",
                   cutoff_m: float | None = None, include_walls: bool = False,
-                  max_condition: float = DEFAULT_MAX_CONDITION, lag: int = 5):
-    """Strain of increment ``current`` against a reference, as a dict of arrays.
+                  max_condition: float = DEFAULT_MAX_CONDITION, lag: int = 5, fields=None):
+    """Strain of increment ``current`` against a reference: (current, reference, dict of arrays).
+
+    The dict holds :data:`QUANTITIES` (or, when ``fields`` are all in :data:`LIGHT`, only those) and
+    the flags ``valid`` (a finite fit) and ``well_conditioned``. The run keeps the result (its arrays
+    read-only) for the next call with the same increments and options.
 
     Parameters
     ----------
@@ -368,29 +427,37 @@ def strain_arrays(run: Run, current=-1, reference="total", frame: str = "euleria
         Fit and use wall elements too.
     max_condition : float
         Fits with a larger condition number are flagged ``well_conditioned = False``.
+    fields : iterable of str, optional
+        The quantities wanted (default all); see :func:`fit_strain`.
     """
     if frame not in FRAMES:
         raise CdemInputError(f"frame {frame!r}: expected 'eulerian' or 'lagrangian'")
     i = resolve_index(run, current)
-    cur, ref, x0, y0, ux, uy, _, use = paired_displacements(run, i, resolve_reference(run, i, reference, lag),
-                                                            include_walls)
-    if cutoff_m is None:
-        cutoff_m = 2.0 * max_radius_of(run, cur, ref)
-    px, py = (cur.x, cur.y) if frame == "eulerian" else (x0, y0)
-    out = fit_strain(px, py, ux, uy, use, cutoff_m, frame)
-    out["valid"], out["well_conditioned"] = _fit_flags(out["dudx"], out["condition_number"], out["jacobian"],
-                                                       float(max_condition))
-    return cur, ref, out
+    k = resolve_reference(run, i, reference, lag)
+    light = fields is not None and set(fields) <= set(LIGHT)
+    key = ("strain", i, k, frame, cutoff_m, bool(include_walls), float(max_condition), light)
+
+    def compute():
+        cur, ref, x0, y0, ux, uy, _, use = paired_displacements(run, i, k, include_walls)
+        cutoff = 2.0 * max_radius_of(run, cur, ref) if cutoff_m is None else cutoff_m
+        px, py = (cur.x, cur.y) if frame == "eulerian" else (x0, y0)
+        out = fit_strain(px, py, ux, uy, use, cutoff, frame, fields=LIGHT if light else None)
+        out["valid"], out["well_conditioned"] = _fit_flags(out["condition_number"], out["jacobian"],
+                                                           float(max_condition))
+        return out
+
+    return run[i], run[k], run.remembered(key, compute)
 
 
 @njit(cache=True)
-def _fit_flags(dudx, condition, jacobian, max_condition):
-    """valid (a finite fit) and well_conditioned (valid, condition <= max_condition, jacobian > 0)."""
-    n = dudx.shape[0]
+def _fit_flags(condition, jacobian, max_condition):
+    """valid (a finite fit: the kernel writes a finite condition number exactly then) and well_conditioned
+    (valid, condition <= max_condition, jacobian > 0)."""
+    n = condition.shape[0]
     valid = np.empty(n, np.bool_)
     well = np.empty(n, np.bool_)
     for i in range(n):
-        ok = np.isfinite(dudx[i])
+        ok = np.isfinite(condition[i])
         valid[i] = ok
         well[i] = ok and condition[i] <= max_condition and jacobian[i] > 0.0
     return valid, well

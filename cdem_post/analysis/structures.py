@@ -55,7 +55,8 @@ from scipy.spatial import cKDTree
 from cdem_post.analysis import faults as fl
 from cdem_post.analysis.displacement import DEFAULT_LAG, paired_displacements, parse_increments, resolve_index
 from cdem_post.analysis.fields import ElementGrid, element_grid
-from cdem_post.analysis.strain import max_radius_of, strain_arrays
+from cdem_post.analysis.quantities import values
+from cdem_post.analysis.strain import max_radius_of
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
 from cdem_post.shared.geometry import envelope
@@ -172,8 +173,7 @@ class _Snapshot:
 
 def _gamma(run: Run, current: int, reference: int, cap: float) -> np.ndarray:
     """γmax of the current increment's elements since ``reference``, NaN where not well conditioned."""
-    _, _, out = strain_arrays(run, current, reference)
-    return np.where(out["well_conditioned"], np.minimum(out["gamma_max"], cap), np.nan)
+    return np.minimum(values(run, current, "gamma_max", reference), cap)
 
 
 def _horizon_lines(grid: ElementGrid, layer, free, x0, y0, r: float, rules: StructureRules, cut, levels=None):

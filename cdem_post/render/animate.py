@@ -10,7 +10,8 @@ from tqdm import tqdm
 
 from cdem_post.errors import CdemInputError
 from cdem_post.render import elements as el
-from cdem_post.render.figure import LABELS, draw_increment, figure_size, fixed_axes, quantity
+from cdem_post.analysis.quantities import display_values, label
+from cdem_post.render.figure import draw_increment, figure_size, fixed_axes
 from cdem_post.run import Run
 
 
@@ -44,7 +45,7 @@ def animate(run: Run, path, color: str = "layer", reference="total", odd_only: b
     frames = frame_indices(run, odd_only)
     norm = None
     if color != "layer":
-        cmap, norm = el.quantity_norm(color, quantity(run, frames[-1], reference, color))
+        cmap, norm = el.quantity_norm(color, display_values(run, frames[-1], color, reference))
     dpi = int(50 + (quality - 1) * 10)
     size = figure_size(run, frames[-1], 8.0)
     # the view of the last frame (the most deformed) holds every frame
@@ -57,7 +58,7 @@ def animate(run: Run, path, color: str = "layer", reference="total", odd_only: b
         scene = draw_increment(ax, run, i, color, reference, norm=norm, **draw_kw)
         el.frame_limits(ax, last, pad_m=0.0)
         if scene.colorbar_mappable is not None:
-            fig.colorbar(scene.colorbar_mappable, cax=cax, label=LABELS.get(color, color))
+            fig.colorbar(scene.colorbar_mappable, cax=cax, label=label(color))
         fig.set_dpi(dpi)
         images.append(_rgb(fig))
     return write_frames(images, path, fps, quality)

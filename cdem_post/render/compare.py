@@ -19,7 +19,8 @@ from tqdm import tqdm
 from cdem_post.errors import CdemInputError
 from cdem_post.render import elements as el
 from cdem_post.render.animate import _rgb, check_output, write_frames
-from cdem_post.render.figure import LABELS, draw_increment, quantity
+from cdem_post.analysis.quantities import display_values, label
+from cdem_post.render.figure import draw_increment
 from cdem_post.run import Run
 
 BY_CHOICES = ("displacement", "increment")
@@ -68,7 +69,7 @@ def compare(runs: list[Run], path, color: str = "layer", reference="total", by: 
     titles = titles or [os.path.basename(os.path.normpath(r.path)) for r in runs]
     norm = None
     if color != "layer":
-        values = np.concatenate([quantity(r, -1, reference, color) for r in runs])
+        values = np.concatenate([display_values(r, -1, color, reference) for r in runs])
         _, norm = el.quantity_norm(color, values)
     # one view for every panel: the union of the runs' extents at their last increment
     boxes = []
@@ -99,7 +100,7 @@ def compare(runs: list[Run], path, color: str = "layer", reference="total", by: 
             if k:
                 ax.set_ylabel("")
         if mappable is not None:
-            fig.colorbar(mappable, ax=list(axes), label=LABELS.get(color, color), shrink=0.8)
+            fig.colorbar(mappable, ax=list(axes), label=label(color), shrink=0.8)
         if ext == ".png":
             fig.savefig(path + ".part.png", dpi=dpi)
             os.replace(path + ".part.png", path)

@@ -31,9 +31,6 @@ HIGHLIGHT = mcolors.to_rgba("#2e86de")
 GROWTH_LOWER = (mcolors.to_rgba("#5dade2"), mcolors.to_rgba("#1f618d"))
 GROWTH_UPPER = (mcolors.to_rgba("#82e0aa"), mcolors.to_rgba("#1e8449"))
 
-#: what ``color=`` accepts besides "layer": the default colour map and whether it diverges at 0
-QUANTITY_MAPS = {"displacement": ("viridis", False), "gamma_max": ("magma", False), "sigma_1": ("plasma", False),
-                 "uplift": ("RdBu_r", True), "dilatation": ("RdBu_r", True), "rotation": ("RdBu_r", True)}
 
 
 def layer_colors(inc: Increment, parameters: dict | None = None, band_layers: int = 2,
@@ -99,7 +96,10 @@ def draw_elements(ax, inc: Increment, facecolors, show_walls: bool = True, edgec
 
 def quantity_norm(name: str, values) -> tuple[str, mcolors.Normalize]:
     """Colour map and limits for a quantity: diverging maps are centred at 0."""
-    cmap, diverging = QUANTITY_MAPS.get(name, ("viridis", False))
+    from cdem_post.analysis.quantities import QUANTITIES
+
+    q = QUANTITIES.get(name)
+    cmap, diverging, robust = (q.cmap, q.diverging, q.robust) if q else ("viridis", False, False)
     v = np.asarray(values, dtype=float)
     finite = v[np.isfinite(v)]
     if diverging:
@@ -107,7 +107,7 @@ def quantity_norm(name: str, values) -> tuple[str, mcolors.Normalize]:
         return cmap, mcolors.TwoSlopeNorm(vcenter=0.0, vmin=lo, vmax=hi)
     if finite.size == 0:
         return cmap, mcolors.Normalize(0, 1)
-    lo, hi = np.percentile(finite, [1, 99]) if name == "gamma_max" else (finite.min(), finite.max())
+    lo, hi = np.percentile(finite, [1, 99]) if robust else (finite.min(), finite.max())
     if hi <= lo:
         hi = lo + 1.0
     return cmap, mcolors.Normalize(lo, hi)

@@ -7,15 +7,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdem_post.analysis.displacement import displacement, resolve_index
+from cdem_post.analysis.quantities import COLOR_QUANTITIES, display_values, label
 from cdem_post.errors import CdemInputError
 from cdem_post.render import elements as el
 from cdem_post.run import Run
 
-#: --color choices: "layer" or a per-element quantity
-COLOR_CHOICES = ("layer", "displacement", "gamma_max", "sigma_1", "uplift", "dilatation", "rotation")
-LABELS = {"displacement": "displacement magnitude (m)", "gamma_max": "maximum shear strain γmax",
-          "sigma_1": "σ1 (MPa, compression positive)", "uplift": "uplift (+) / subsidence (−) (m)",
-          "dilatation": "dilatation", "rotation": "rotation (degrees, counter-clockwise +)"}
+#: --color choices: "layer" or a per-element quantity (:mod:`cdem_post.analysis.quantities`)
+COLOR_CHOICES = ("layer", *COLOR_QUANTITIES)
 
 
 @dataclass
@@ -28,23 +26,6 @@ class Scene:
     counter: object
 
 
-def quantity(run: Run, current: int, reference, name: str) -> np.ndarray:
-    """Per-element values of ``name`` for increment ``current`` (see :data:`COLOR_CHOICES`)."""
-    from cdem_post.analysis import strain, stress, uplift
-
-    if name == "displacement":
-        return displacement(run, current, reference)["u_m"].to_numpy()
-    if name == "uplift":
-        return uplift(run, current, reference)["uplift_m"].to_numpy()
-    if name == "sigma_1":
-        return stress(run, current)["sigma_1_pa"].to_numpy() / 1e6
-    if name in ("gamma_max", "dilatation", "rotation"):
-        df = strain(run, current, reference)
-        col = {"rotation": "rotation_deg"}.get(name, name)
-        return np.where(df["well_conditioned"], df[col], np.nan)
-    raise CdemInputError(f"--color {name!r}: expected one of {', '.join(COLOR_CHOICES)}")
-
-
 def element_colors(run: Run, inc, color: str = "layer", reference="total", norm=None, band_layers: int = 2,
                    highlight=None):
     """(rgba, cmap, norm): one colour per element of increment ``inc`` of ``run``, by cdem's layer bands
@@ -52,7 +33,9 @@ def element_colors(run: Run, inc, color: str = "layer", reference="total", norm=
     given, or fitted to the values)."""
     if color == "layer":
         return el.layer_colors(inc, run.parameters, band_layers, highlight), None, None
-    values = quantity(run, inc.index, reference, color)
+    if color not in COLOR_CHOICES:
+        raise CdemInputError(f"--color {color!r}: expected one of {', '.join(COLOR_CHOICES)}")
+    values = display_values(run, inc.index, color, reference)
     cmap, auto = el.quantity_norm(color, values)
     norm = norm or auto
     return el.value_colors(inc, values, cmap, norm), cmap, norm
@@ -183,7 +166,7 @@ class Preview:
                 self._cax.clear()
         self._scene = draw_increment(self._ax, run, i, self.color, self.reference, **self.draw_kw)
         if self._scene.colorbar_mappable is not None:
-            self._fig.colorbar(self._scene.colorbar_mappable, cax=self._cax, label=LABELS.get(self.color, self.color))
+            self._fig.colorbar(self._scene.colorbar_mappable, cax=self._cax, label=label(self.color))
         _savefig(self._fig, path, self.dpi, self.compress_level)
         return str(path)
 
@@ -208,6 +191,6 @@ def render_png(run: Run, path, current=-1, color: str = "layer", reference="tota
     ax = fig.add_subplot()
     scene = draw_increment(ax, run, i, color, reference, **kw)
     if scene.colorbar_mappable is not None:
-        fig.colorbar(scene.colorbar_mappable, ax=ax, label=LABELS.get(color, color), shrink=0.8)
+        fig.colorbar(scene.colorbar_mappable, ax=ax, label=label(color), shrink=0.8)
     _savefig(fig, path, dpi, compress_level)
     return str(path)

@@ -38,7 +38,7 @@ import numpy as np
 
 from cdem_post.render import elements as el
 from cdem_post.render.compare import displacements, nearest_increment
-from cdem_post.render.figure import LABELS, quantity
+from cdem_post.analysis.quantities import QUANTITIES, display_values, label
 from cdem_post.serve.drawing import (BACKENDS, COLORS, drawing_figure, element_data, empty_elements, empty_faults,
                                      fault_data, fit_data, free_box, keep_scale, layer_legend, palette, view_source)
 from cdem_post.shared.runfolder import request_stop
@@ -273,7 +273,7 @@ class Page:
         norm = None
         try:
             if name != "layer":  # one colour normalisation across the panels, shown by the colour bar
-                values = np.concatenate([quantity(r, i, ref, name) for r, i in zip(runs, frames)])
+                values = np.concatenate([display_values(r, i, name, ref) for r, i in zip(runs, frames)])
                 cmap, norm = el.quantity_norm(name, values)
             texts = []
             for src, r, i in zip(self.sources, runs, frames):
@@ -305,9 +305,9 @@ class Page:
                 bar.visible = False
             self.legend.text = layer_legend(runs[0].parameters, runs)
             return
-        cmap, _ = el.QUANTITY_MAPS.get(name, ("viridis", False))
+        cmap = QUANTITIES[name].cmap
         self.mapper.update(palette=palette(cmap), low=float(norm.vmin), high=float(norm.vmax))
-        title = f"{LABELS.get(name, name)}, {ref}"
+        title = f"{label(name)}, {ref}"
         for bar in self.colorbars:
             bar.update(title=title, visible=True)
         self.legend.text = ""

@@ -10,7 +10,8 @@ import html
 import numpy as np
 
 from cdem_post.render import elements as el
-from cdem_post.render.figure import element_colors, quantity
+from cdem_post.analysis.quantities import display_values
+from cdem_post.render.figure import element_colors
 
 COLORS = ("layer", "displacement", "gamma_max", "uplift", "sigma_1")
 BACKENDS = ("webgl", "canvas")
@@ -58,7 +59,7 @@ def element_data(run, index: int, color: str, reference: str, norm=None) -> dict
     inc = run[index]
     rgba, _, _ = element_colors(run, inc, color, reference, norm)
     keep = inc.present
-    value = inc.layer if color == "layer" else quantity(run, index, reference, color)
+    value = inc.layer if color == "layer" else display_values(run, index, color, reference)
     return {"x": np.asarray(inc.x[keep], np.float32), "y": np.asarray(inc.y[keep], np.float32),
             "r": np.asarray(inc.radius[keep], np.float32), "color": rgba_uint32(rgba[keep]),
             "row": np.flatnonzero(keep).astype(np.int32), "layer": np.asarray(inc.layer[keep], np.int32),

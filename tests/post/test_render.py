@@ -190,7 +190,8 @@ def test_fixed_layout_keeps_labels_and_colour_bar_inside_the_figure(tmp_path):
     with its label lie inside the figure and do not overlap, for a wide and a tall model."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from cdem_post.render.figure import LABELS, figure_size, fixed_axes
+    from cdem_post.analysis.quantities import label
+    from cdem_post.render.figure import figure_size, fixed_axes
 
     wide = grid_run(n=40)
     gx, gy = np.meshgrid(np.arange(6) * 100.0, np.arange(30) * 100.0)
@@ -201,7 +202,7 @@ def test_fixed_layout_keeps_labels_and_colour_bar_inside_the_figure(tmp_path):
         canvas = FigureCanvasAgg(fig)
         ax, cax = fixed_axes(fig, colorbar=True)
         scene = draw_increment(ax, run, -1, "displacement")
-        fig.colorbar(scene.colorbar_mappable, cax=cax, label=LABELS["displacement"])
+        fig.colorbar(scene.colorbar_mappable, cax=cax, label=label("displacement"))
         canvas.draw()
         r = canvas.get_renderer()
         box, cbox, page = ax.get_tightbbox(r), cax.get_tightbbox(r), fig.bbox

@@ -403,7 +403,7 @@ def test_first_view_fits_the_free_elements_of_the_detachment(tmp_path, browser):
 
 
 def test_each_colouring_has_its_key(tmp_path, browser):
-    from cdem_post.render.figure import LABELS
+    from cdem_post.analysis.quantities import label
     from cdem_post.serve.app import COLORS
 
     server, _ = serve_samples(tmp_path, "biaxial", backend="canvas")
@@ -415,7 +415,7 @@ def test_each_colouring_has_its_key(tmp_path, browser):
         assert "layers" in page.evaluate(legend) and "walls" in page.evaluate(legend)
         for name in COLORS[1:]:
             page.locator("select").first.select_option(name)
-            page.wait_for_function(f"() => ({bar})()[0] && ({bar})()[1].startsWith({LABELS[name]!r})", timeout=15_000)
+            page.wait_for_function(f"() => ({bar})()[0] && ({bar})()[1].startsWith({label(name)!r})", timeout=15_000)
             visible, title, low, high = page.evaluate(bar)
             assert high > low and page.evaluate(legend) == ""
             assert page.evaluate("() => Bokeh.documents[0].get_model_by_name('message').text") == ""

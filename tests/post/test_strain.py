@@ -10,6 +10,8 @@ from scipy.linalg import polar
 import cdem_post
 from cdem_post.analysis import strain
 from cdem_post.analysis.strain import _BLOCK, fit_strain
+from cdem_post.shared import runfolder
+from tests.conftest import REPO, write_run
 from tests.naive import naive_gradients, naive_strain
 
 
@@ -228,3 +230,40 @@ def test_points_table_needs_a_cutoff(tmp_path):
         strain(run, 1, 0)
     df = strain(run, 1, 0, cutoff_m=300.0, frame="lagrangian")
     np.testing.assert_allclose(df["dudx"], 0.01, atol=1e-8)
+
+
+def test_the_light_kernel_gives_the_full_tables_numbers(tmp_path):
+    """Asked for gamma_max (a picture's quantity) the fit computes only what LIGHT lists; γmax and the fit's
+    figures are bit for bit those of the full table, the dilatation to rounding."""
+    from cdem_post.analysis.strain import LIGHT, strain_arrays
+
+    run = cdem_post.open(REPO / "sample_runs" / "normal-fault", use_store=False)
+    for frame in ("eulerian", "lagrangian"):
+        _, _, full = strain_arrays(run, -1, "total", frame=frame)
+        _, _, light = strain_arrays(run, -1, "total", frame=frame, fields=("gamma_max",))
+        assert set(light) == set(LIGHT) | {"valid", "well_conditioned"}
+        for c in ("gamma_max", "jacobian", "condition_number", "neighbours", "valid", "well_conditioned"):
+            np.testing.assert_array_equal(light[c], full[c])
+        np.testing.assert_allclose(light["dilatation"], full["dilatation"], rtol=0, atol=1e-13)
+
+
+def test_a_run_remembers_its_strain_and_forgets_it_when_a_file_changes(tmp_path, monkeypatch):
+    import sys
+
+    strain_mod = sys.modules["cdem_post.analysis.strain"]  # (the package's `strain` is the function)
+
+    cols = write_run(tmp_path / "run", counts=(60, 60, 60))
+    run = cdem_post.open(tmp_path / "run", use_store=False)
+    calls = []
+    real = strain_mod.fit_strain
+    monkeypatch.setattr(strain_mod, "fit_strain", lambda *a, **k: calls.append(1) or real(*a, **k))
+    a = strain_mod.strain_arrays(run, 2, 0)[2]
+    b = strain_mod.strain_arrays(run, 2, 0)[2]
+    assert len(calls) == 1 and a is b and not a["gamma_max"].flags.writeable
+    strain_mod.strain_arrays(run, 2, 1)  # another reference: computed
+    assert len(calls) == 2
+    cols[2]["x"] = cols[2]["x"] + 1.0
+    runfolder.write_increment(tmp_path / "run", 2, 200, 5.0, 20.0, cols[2])
+    run.refresh()
+    strain_mod.strain_arrays(run, 2, 0)
+    assert len(calls) == 3  # the file changed: computed again
