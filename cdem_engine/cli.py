@@ -8,6 +8,7 @@ import sys
 
 from cdem_engine import __version__
 from cdem_post.errors import CdemInputError
+from cdem_post.shared.commands import Commands
 
 EPILOG = """examples:
   cdem-engine init --scenario normal-fault > nf.txt      # a fully commented runtime file
@@ -24,90 +25,24 @@ EPILOG = """examples:
 """
 
 
+#: the commands, declared below each beside its handler
+command = Commands("cdem-engine", "Run 2-D DEM models of tectonic structures "
+                   "(the method of cdem/cdem2D) and write run folders (docs/FORMAT.md).", EPILOG, __version__)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    return command.parser()
+
+
+@command
+def declare_init(sp) -> None:
     from cdem_engine.setup import SCENARIOS
-    from cdem_engine.synthetic import FAULT_KINDS, SyntheticFault
 
-    ap = argparse.ArgumentParser(prog="cdem-engine", description="Run 2-D DEM models of tectonic structures "
-                                 "(the method of cdem/cdem2D) and write run folders (docs/FORMAT.md).",
-                                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    def parser(name, help, description):
-        return sub.add_parser(name, help=help, description=description, epilog=EPILOG,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-
-    p = parser("init", "print a fully commented runtime file for a scenario",
-               "Print a runtime file (key = value, every key commented with its meaning and range) for one of "
-               f"the paper's set-ups: {', '.join(SCENARIOS)}.")
+    p = command.sub(sp, "init", "print a fully commented runtime file for a scenario",
+                   "Print a runtime file (key = value, every key commented with its meaning and range) for one of "
+                   f"the paper's set-ups: {', '.join(SCENARIOS)}.")
     p.add_argument("--scenario", default="default", choices=list(SCENARIOS))
     p.set_defaults(func=cmd_init)
-
-    p = parser("run", "run a model and write its folder", "Run the model of a runtime file and write its "
-               "folder: runtime.txt, model_parameters.txt, assembly.txt, modelresults<N>.txt every display "
-               "interval (each written atomically, with a checkpoint), run_complete.txt at the end.")
-    p.add_argument("runtime", nargs="?", help="runtime file (default: the default scenario)")
-    p.add_argument("--out", required=True, help="run folder to write")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a runtime key")
-    p.add_argument("--summary-only", action="store_true", help="initialise, write the summary and stop")
-    p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
-    p.add_argument("--threads", type=int, help="numba threads (default: all cores)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_run)
-
-    p = parser("stop", "ask a running model to stop", "Write a stop request into a run folder. The engine "
-               "running there sees it between chunks of steps (within seconds), writes its current state as a "
-               "last increment and a checkpoint, writes run_stopped.txt and exits 0; 'cdem-engine run ... "
-               "--resume' continues it. The request is a file, so it works across a shared file system "
-               "(stop a cluster node's run from the login node).")
-    p.add_argument("folder", help="the run folder of the running model")
-    p.set_defaults(func=cmd_stop)
-
-    p = parser("sweep", "run a parameter sweep as Dask tasks", "Run every variant of a sweep file (TOML: base "
-               "runtime, [set] fixed keys, [vary] lists or ranges, name pattern) as one Dask task each, on a "
-               "LocalCluster (--workers) or an existing scheduler (--scheduler), writing each run folder as "
-               "'cdem-engine run' would and DIR/sweep.csv. Running it again skips finished runs and resumes "
-               "unfinished ones.")
-    p.add_argument("sweep", help="sweep file (.toml), or with --preset the material's runtime file")
-    p.add_argument("--out", required=True, help="folder for the run folders and sweep.csv")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://head:8786)")
-    g.add_argument("--workers", type=int, help="local Dask workers (default: cores / threads-per-run)")
-    p.add_argument("--threads-per-run", type=int, default=1, help="numba threads of each run (default 1)")
-    p.add_argument("--preset", choices=["biaxial-calibration"],
-                   help="biaxial tests at 0, 5, 10, 15 and 20 MPa of the material in SWEEP")
-    p.add_argument("--with-repose", action="store_true", help="with --preset: add a repose-collapse run")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="with --preset: override a key")
-    p.add_argument("--no-progress", action="store_true")
-    p.set_defaults(func=cmd_sweep)
-
-    d = SyntheticFault()
-    p = parser("synthetic", "write a kinematic (non-DEM) fault run of known deformation",
-               "Write a run folder whose elements are moved by a prescribed fault displacement field (no DEM "
-               "physics): a known deformation for testing and demonstrating post-processing — a planar normal or "
-               "reverse fault, a graben of two faults dipping towards each other, or a listric fault, sharp "
-               "(--zone 0) or with a shear zone. Lengths in metres, angles in degrees.")
-    p.add_argument("out", help="folder to write (created)")
-    p.add_argument("--kind", choices=FAULT_KINDS, default=d.kind, help="fault geometry (default normal)")
-    p.add_argument("--width", type=float, default=d.width_m, help="assembly width (m)")
-    p.add_argument("--height", type=float, default=d.height_m, help="assembly height (m)")
-    p.add_argument("--fault-x", type=float, default=d.fault_x_m, help="x where the (left) fault meets the base (m)")
-    p.add_argument("--fault-dip", type=float, default=d.fault_dip_deg,
-                   help="fault dip (degrees, 1-89; a listric fault's dip at the top)")
-    p.add_argument("--graben-width", type=float, default=d.graben_width_m,
-                   help="graben: distance between the two faults' tops (m)")
-    p.add_argument("--listric-base-dip", type=float, default=d.listric_base_dip_deg,
-                   help="listric: the fault's dip at the base (degrees)")
-    p.add_argument("--zone", type=float, default=d.zone_m, help="half-width of the shear zone (m; 0: a sharp fault)")
-    p.add_argument("--display-interval", type=float, default=d.display_interval_m,
-                   help="fault displacement per increment (m)")
-    p.add_argument("--increments", type=int, default=d.increments, help="increments after equilibration")
-    p.add_argument("--unit-scaling", type=float, default=d.unit_scaling_m,
-                   help="metres per model unit: radii are 0.05-0.125 units times this (m)")
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.set_defaults(func=cmd_synthetic)
-    return ap
 
 
 def cmd_init(args) -> int:
@@ -117,6 +52,21 @@ def cmd_init(args) -> int:
     sys.stdout.write(format_runtime(scenario_parameters(args.scenario),
                                     f"cdem-engine runtime file, scenario '{args.scenario}': {title}"))
     return 0
+
+
+@command
+def declare_run(sp) -> None:
+    p = command.sub(sp, "run", "run a model and write its folder", "Run the model of a runtime file and write its "
+                   "folder: runtime.txt, model_parameters.txt, assembly.txt, modelresults<N>.txt every display "
+                   "interval (each written atomically, with a checkpoint), run_complete.txt at the end.")
+    p.add_argument("runtime", nargs="?", help="runtime file (default: the default scenario)")
+    p.add_argument("--out", required=True, help="run folder to write")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a runtime key")
+    p.add_argument("--summary-only", action="store_true", help="initialise, write the summary and stop")
+    p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
+    p.add_argument("--threads", type=int, help="numba threads (default: all cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
 
 
 def cmd_run(args) -> int:
@@ -156,6 +106,17 @@ def cmd_run(args) -> int:
     return 0
 
 
+@command
+def declare_stop(sp) -> None:
+    p = command.sub(sp, "stop", "ask a running model to stop", "Write a stop request into a run folder. The engine "
+                   "running there sees it between chunks of steps (within seconds), writes its current state as a "
+                   "last increment and a checkpoint, writes run_stopped.txt and exits 0; 'cdem-engine run ... "
+                   "--resume' continues it. The request is a file, so it works across a shared file system "
+                   "(stop a cluster node's run from the login node).")
+    p.add_argument("folder", help="the run folder of the running model")
+    p.set_defaults(func=cmd_stop)
+
+
 def cmd_stop(args) -> int:
     from cdem_post.shared import runfolder
 
@@ -172,6 +133,27 @@ def cmd_stop(args) -> int:
     print("stop requested; the engine stops within one chunk of steps and writes run_stopped.txt", file=sys.stderr)
     print(os.path.abspath(path))
     return 0
+
+
+@command
+def declare_sweep(sp) -> None:
+    p = command.sub(sp, "sweep", "run a parameter sweep as Dask tasks", "Run every variant of a sweep file (TOML: base "
+                   "runtime, [set] fixed keys, [vary] lists or ranges, name pattern) as one Dask task each, on a "
+                   "LocalCluster (--workers) or an existing scheduler (--scheduler), writing each run folder as "
+                   "'cdem-engine run' would and DIR/sweep.csv. Running it again skips finished runs and resumes "
+                   "unfinished ones.")
+    p.add_argument("sweep", help="sweep file (.toml), or with --preset the material's runtime file")
+    p.add_argument("--out", required=True, help="folder for the run folders and sweep.csv")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://head:8786)")
+    g.add_argument("--workers", type=int, help="local Dask workers (default: cores / threads-per-run)")
+    p.add_argument("--threads-per-run", type=int, default=1, help="numba threads of each run (default 1)")
+    p.add_argument("--preset", choices=["biaxial-calibration"],
+                       help="biaxial tests at 0, 5, 10, 15 and 20 MPa of the material in SWEEP")
+    p.add_argument("--with-repose", action="store_true", help="with --preset: add a repose-collapse run")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="with --preset: override a key")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_sweep)
 
 
 def cmd_sweep(args) -> int:
@@ -195,6 +177,37 @@ def cmd_sweep(args) -> int:
         print(f"failed: {row['name']}: {row['error']}", file=sys.stderr)
     print(os.path.abspath(os.path.join(args.out, SWEEP_TABLE)))
     return 0 if counts.get("failed", 0) == 0 else 1
+
+
+@command
+def declare_synthetic(sp) -> None:
+    from cdem_engine.synthetic import FAULT_KINDS, SyntheticFault
+
+    d = SyntheticFault()
+    p = command.sub(sp, "synthetic", "write a kinematic (non-DEM) fault run of known deformation",
+                   "Write a run folder whose elements are moved by a prescribed fault displacement field (no DEM "
+                   "physics): a known deformation for testing and demonstrating post-processing — a planar normal or "
+                   "reverse fault, a graben of two faults dipping towards each other, or a listric fault, sharp "
+                   "(--zone 0) or with a shear zone. Lengths in metres, angles in degrees.")
+    p.add_argument("out", help="folder to write (created)")
+    p.add_argument("--kind", choices=FAULT_KINDS, default=d.kind, help="fault geometry (default normal)")
+    p.add_argument("--width", type=float, default=d.width_m, help="assembly width (m)")
+    p.add_argument("--height", type=float, default=d.height_m, help="assembly height (m)")
+    p.add_argument("--fault-x", type=float, default=d.fault_x_m, help="x where the (left) fault meets the base (m)")
+    p.add_argument("--fault-dip", type=float, default=d.fault_dip_deg,
+                       help="fault dip (degrees, 1-89; a listric fault's dip at the top)")
+    p.add_argument("--graben-width", type=float, default=d.graben_width_m,
+                       help="graben: distance between the two faults' tops (m)")
+    p.add_argument("--listric-base-dip", type=float, default=d.listric_base_dip_deg,
+                       help="listric: the fault's dip at the base (degrees)")
+    p.add_argument("--zone", type=float, default=d.zone_m, help="half-width of the shear zone (m; 0: a sharp fault)")
+    p.add_argument("--display-interval", type=float, default=d.display_interval_m,
+                       help="fault displacement per increment (m)")
+    p.add_argument("--increments", type=int, default=d.increments, help="increments after equilibration")
+    p.add_argument("--unit-scaling", type=float, default=d.unit_scaling_m,
+                       help="metres per model unit: radii are 0.05-0.125 units times this (m)")
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.set_defaults(func=cmd_synthetic)
 
 
 def cmd_synthetic(args) -> int:

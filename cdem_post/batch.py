@@ -17,7 +17,7 @@ import pandas as pd
 from cdem_post.analysis.displacement import parse_increments
 from cdem_post.errors import CdemInputError
 
-ANALYSES = ("strain", "stress", "uplift", "displacement", "report")
+ANALYSES = ("strain", "stress", "uplift", "displacement", "report")  # the tables of analysis.TABLES, or a report
 
 
 def find_runs(paths) -> list[str]:
@@ -52,8 +52,8 @@ def analysis_task(run_path: str, analysis: str, index: int | None, reference="to
         from cdem_post.report import make_report
 
         return make_report(run, os.path.join(run_path, "report"), progress=False)[-1]
-    fn = {"strain": an.strain, "stress": an.stress, "uplift": an.uplift, "displacement": an.displacement}[analysis]
-    df = fn(run, index) if analysis == "stress" else fn(run, index, reference)
+    fn = an.TABLES[analysis]
+    df = fn(run, index, reference) if an.NEEDS_REFERENCE[analysis] else fn(run, index)
     folder = os.path.join(run_path, "analysis")
     os.makedirs(folder, exist_ok=True)
     return write_csv(df, os.path.join(folder, f"{analysis}_{run.numbers[index]}.csv"))

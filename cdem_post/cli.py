@@ -9,6 +9,7 @@ import sys
 
 from cdem_post import __version__
 from cdem_post.errors import CdemInputError
+from cdem_post.shared.commands import Commands
 
 EPILOG = """examples:
   cdem-post import sample_runs/normal-fault
@@ -34,9 +35,6 @@ EPILOG = """examples:
   cdem-post report RUN --out report/
 """
 
-ANALYSES = ("displacement", "strain", "stress", "uplift")
-
-
 def add_reader_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("reading")
     g.add_argument("--pattern", help="glob of increment file names (default 'modelresults*.txt')")
@@ -60,11 +58,6 @@ def open_from_args(args, path=None):
 
     return cdem_post.open(path or args.path, store=args.store, identity="match" if args.match_identity else "strict",
                           **reader_options(args))
-
-
-def sub(subparsers, name, help, description):
-    return subparsers.add_parser(name, help=help, description=description, epilog=EPILOG,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
 def add_increment_options(p, reference=True, frame=False):
@@ -98,13 +91,33 @@ def add_animation_options(p) -> None:
     add_reader_options(p)
 
 
+def _agg():
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+def _write_or_print(df, out) -> None:
+    from cdem_post.export import write_csv
+
+    if out:
+        print(write_csv(df, out))
+    else:
+        df.to_csv(sys.stdout, index=False, float_format="%.12g")
+
+
+#: the commands, declared below each beside its handler
+command = Commands("cdem-post", "Import, analyse and export 2-D DEM runs "
+                   "(cdem2D / cdem-engine run folders, displacement tables).", EPILOG, __version__)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="cdem-post", description="Import, analyse and export 2-D DEM runs "
-                                 "(cdem2D / cdem-engine run folders, displacement tables).",
-                                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sp = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    p = sub(sp, "import", "read a run once into a compact store and print its summary",
+    return command.parser()
+
+
+@command
+def declare_import(sp) -> None:
+    p = command.sub(sp, "import", "read a run once into a compact store and print its summary",
             "Parse every increment of a run folder (or a displacement table) once and keep them in a store "
             "that reopens in milliseconds. Re-importing a grown folder parses only the new increments.")
     p.add_argument("path", help="run folder or displacement table")
@@ -113,11 +126,27 @@ def build_parser() -> argparse.ArgumentParser:
     add_reader_options(p)
     p.set_defaults(func=cmd_import)
 
+
+def cmd_import(args) -> int:
+    from cdem_post.importer import import_run
+    from cdem_post.summary import import_json, summary_text
+
+    res = import_run(args.path, store=args.store, progress=False if args.no_progress else None,
+                     identity="match" if args.match_identity else "strict", **reader_options(args))
+    if args.json:
+        print(json.dumps(import_json(res)))
+    else:
+        print(summary_text(res))
+    return 0
+
+
+@command
+def declare_analysis(sp) -> None:
     for name, text in (("displacement", "element displacement since a reference (m)"),
                        ("strain", "finite strain by least squares over neighbours"),
                        ("stress", "principal stresses from the stress columns (Pa)"),
                        ("uplift", "uplift/subsidence: total vertical displacement (m)")):
-        p = sub(sp, name, f"{text}, one CSV row per element", f"Compute {text} for one increment and write a "
+        p = command.sub(sp, name, f"{text}, one CSV row per element", f"Compute {text} for one increment and write a "
                 "CSV table with one row per element (columns named with units).")
         p.add_argument("path", help="run folder, store or displacement table")
         add_increment_options(p, reference=name != "stress", frame=name == "strain")
@@ -130,7 +159,29 @@ def build_parser() -> argparse.ArgumentParser:
         add_reader_options(p)
         p.set_defaults(func=cmd_analysis, analysis=name)
 
-    p = sub(sp, "export-sspx", "write an SSPX displacement table", "Write an SSPX text table of element "
+
+def cmd_analysis(args) -> int:
+    from cdem_post.analysis import NEEDS_REFERENCE, TABLES
+
+    run = open_from_args(args)
+    table = TABLES[args.analysis]
+    if args.analysis == "strain":
+        df = table(run, args.increment, args.reference, frame=args.frame, cutoff_m=args.cutoff,
+                   include_walls=args.include_walls, max_condition=args.max_condition, lag=args.lag)
+        bad = int((~df["well_conditioned"] & df["valid"]).sum())
+        print(f"strain: {int(df['valid'].sum())} of {len(df)} elements fitted, {bad} flagged "
+              "ill-conditioned (well_conditioned = False)", file=sys.stderr)
+    elif NEEDS_REFERENCE[args.analysis]:
+        df = table(run, args.increment, args.reference, lag=args.lag)
+    else:
+        df = table(run, args.increment)
+    _write_or_print(df, args.out)
+    return 0
+
+
+@command
+def declare_export_sspx(sp) -> None:
+    p = command.sub(sp, "export-sspx", "write an SSPX displacement table", "Write an SSPX text table of element "
             "displacements: points layout x y ux uy (m), or the cdem layout layer x0 y0 ux uy radius.")
     p.add_argument("path", help="run folder, store or displacement table")
     add_increment_options(p, frame=True)
@@ -141,6 +192,21 @@ def build_parser() -> argparse.ArgumentParser:
     add_reader_options(p)
     p.set_defaults(func=cmd_export_sspx)
 
+
+def cmd_export_sspx(args) -> int:
+    from cdem_post.export import export_sspx
+
+    run = open_from_args(args)
+    res = export_sspx(run, args.out, args.increment, args.reference, layout=args.sspx_layout, frame=args.frame,
+                      include_walls=args.include_walls, lag=args.lag)
+    print(f"{res.rows} elements written; left out: {res.skipped_walls} wall elements, {res.skipped_absent} "
+          "without a displacement (absent at the reference or now)", file=sys.stderr)
+    print(res.path)
+    return 0
+
+
+@command
+def declare_export_series(sp) -> None:
     from cdem_post.analysis.quantities import QUANTITIES
 
     series_help = ("increments to export: all (default), 3,7,last, a range 1-last or a slice 2:10:2 (0-based)")
@@ -156,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
              "Write a LAMMPS text dump, one frame per increment: TIMESTEP the engine step, id = row + 1, "
              "type = layer, x y z radius is_wall and the chosen quantities; absent elements left out of a "
              "frame, the others keeping their ids, so OVITO's own modifiers pair them.")):
-        p = sub(sp, name, what, description)
+        p = command.sub(sp, name, what, description)
         p.add_argument("path", help="run folder or store")
         p.add_argument("--out", required=True, help="folder to write (created)" if name == "export-vtk"
                        else "dump file to write")
@@ -172,7 +238,28 @@ def build_parser() -> argparse.ArgumentParser:
         add_reader_options(p)
         p.set_defaults(func=cmd_export_series, series=name)
 
-    p = sub(sp, "structure", "measure faults, horizons, folds, grabens and wedges (CSV tables)",
+
+def cmd_export_series(args) -> int:
+    from cdem_post.export import to_dump, to_vtk
+
+    run = open_from_args(args)
+    progress = False if args.no_progress else None
+    if args.series == "export-vtk":
+        res = to_vtk(run, args.out, args.increments, args.reference, args.quantities, args.lag, progress=progress,
+                     faults=args.faults)
+    else:
+        res = to_dump(run, args.out, args.increments, args.reference, args.quantities, args.lag, progress=progress)
+    print(f"{len(res.increments)} increments written ({res.absent} absent element rows left out)"
+          + (f"; the collection's times are the {res.time_axis}" if args.series == "export-vtk" else ""),
+          file=sys.stderr)
+    for path in [p for p in res.paths if p.endswith(".pvd")] if args.series == "export-vtk" else res.paths:
+        print(path)
+    return 0
+
+
+@command
+def declare_structure(sp) -> None:
+    p = command.sub(sp, "structure", "measure faults, horizons, folds, grabens and wedges (CSV tables)",
             "Measure the run's structures increment by increment (docs/STRUCTURE.md): the horizons (the top of "
             "each layer, cut where faults offset them) and the surface; the faults, found from localised strain "
             "(total, and over the last --lag increments) and the offset of their walls, with their top and base, "
@@ -190,7 +277,24 @@ def build_parser() -> argparse.ArgumentParser:
     add_reader_options(p)
     p.set_defaults(func=cmd_structure)
 
-    p = sub(sp, "biaxial", "calibrate: stress-strain, Mohr circles, C and phi from biaxial runs",
+
+def cmd_structure(args) -> int:
+    from cdem_post.analysis.structures import structure, summary_table
+
+    run = open_from_args(args)
+    res = structure(run, args.increment, args.lag, progress=False if args.no_progress else None)
+    paths = res.write(args.out)
+    print(summary_table(res))
+    for note in res.notes:
+        print(f"note: {note}", file=sys.stderr)
+    for path in paths:
+        print(path)
+    return 0
+
+
+@command
+def declare_biaxial(sp) -> None:
+    p = command.sub(sp, "biaxial", "calibrate: stress-strain, Mohr circles, C and phi from biaxial runs",
             "From biaxial runs (one per confining pressure): the sample's stress-strain curves, failure "
             "(peak) points, Mohr circles and the tangent Mohr-Coulomb envelope with bulk cohesion C and "
             "friction angle phi.")
@@ -200,7 +304,27 @@ def build_parser() -> argparse.ArgumentParser:
     add_reader_options(p)
     p.set_defaults(func=cmd_biaxial)
 
-    p = sub(sp, "repose", "repose angle of a repose-collapse run", "Fit lines to the surface of the final "
+
+def cmd_biaxial(args) -> int:
+    from cdem_post.analysis.calibration import biaxial_calibration
+    from cdem_post.render.calibration import write_calibration
+
+    runs = [open_from_args(args, f) for f in args.folders]
+    curves, points, fit = biaxial_calibration(runs, args.sigma_3)
+    os.makedirs(args.out, exist_ok=True)
+    paths = write_calibration(curves, points, fit, args.out)
+    err = lambda v: "" if not v == v else f" ± {v:.3g}"  # noqa: E731  (NaN below 3 tests)
+    print(f"bulk cohesion C = {fit.cohesion_pa / 1e6:.4g} MPa{err(fit.cohesion_err_pa / 1e6)}")
+    print(f"friction angle phi = {fit.friction_angle_deg:.2f}{err(fit.friction_angle_err_deg)} degrees "
+          f"({fit.points} tests, R^2 = {fit.r_squared:.4f})")
+    for p in paths:
+        print(p)
+    return 0
+
+
+@command
+def declare_repose(sp) -> None:
+    p = command.sub(sp, "repose", "repose angle of a repose-collapse run", "Fit lines to the surface of the final "
             "slope of a repose-collapse run and print the repose angle with its standard error.")
     p.add_argument("path", help="run folder")
     p.add_argument("--increment", default="last", help="0-based increment index or 'last' (default)")
@@ -208,9 +332,25 @@ def build_parser() -> argparse.ArgumentParser:
     add_reader_options(p)
     p.set_defaults(func=cmd_repose)
 
+
+def cmd_repose(args) -> int:
+    from cdem_post.analysis.calibration import repose_angle
+
+    run = open_from_args(args)
+    res = repose_angle(run, args.increment)
+    for _, f in res.flanks.iterrows():
+        print(f"{f['flank']} flank: {f['angle_deg']:.2f} ± {f['angle_err_deg']:.2f} degrees ({f['points']} surface points)")
+    print(f"repose angle = {res.angle_deg:.2f} ± {res.angle_err_deg:.2f} degrees")
+    if args.out:
+        _write_or_print(res.surface, args.out)
+    return 0
+
+
+@command
+def declare_render(sp) -> None:
     from cdem_post.render.figure import COLOR_CHOICES
 
-    p = sub(sp, "render", "draw one increment to a PNG", "Draw an increment as in cdem's Results view: "
+    p = command.sub(sp, "render", "draw one increment to a PNG", "Draw an increment as in cdem's Results view: "
             "true-size elements coloured by layer or by a quantity, with optional overlays.")
     p.add_argument("path", help="run folder, store or displacement table")
     add_increment_options(p)
@@ -227,135 +367,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="PNG file to write")
     add_reader_options(p)
     p.set_defaults(func=cmd_render)
-
-    p = sub(sp, "animate", "animate the increments to a GIF (or MP4)", "Write an animation of the run's "
-            "increments: .gif with Pillow, .mp4 with imageio's ffmpeg plugin (pip install imageio-ffmpeg).")
-    p.add_argument("path", help="run folder or store")
-    p.add_argument("--out", required=True, help=".gif or .mp4 file")
-    add_animation_options(p)
-    p.add_argument("--odd-only", action="store_true", help="odd increments only (half the size)")
-    p.set_defaults(func=cmd_animate)
-
-    p = sub(sp, "compare", "draw two or more runs side by side (PNG, GIF or MP4)", "Draw runs side by side "
-            "with one view, one colour normalisation and one clock (each frame shows every run at the same "
-            "boundary displacement, or the same increment): the last frame as a .png, all of them as a .gif "
-            "or .mp4 — cdem's documents compared at the same time, as a file for a paper or a report.")
-    p.add_argument("paths", nargs="+", help="two or more run folders or stores")
-    p.add_argument("--out", required=True, help=".png (last frame), .gif or .mp4 file")
-    add_animation_options(p)
-    from cdem_post.render.compare import BY_CHOICES
-
-    p.add_argument("--by", choices=BY_CHOICES, default=BY_CHOICES[0],
-                   help="what links the runs' frames (default displacement)")
-    p.set_defaults(func=cmd_compare)
-
-    p = sub(sp, "serve", "watch, compare and stop runs in a browser", "Serve a web page of runs: PATH is a run "
-            "folder or a folder of run folders (a sweep's output, re-scanned so new runs appear). The page lists "
-            "every run with its status, increments, elements, displacement, increments per minute and ETA; draws "
-            "a run true-size, coloured by layer or a quantity, with a slider, play/pause and rewind; compares "
-            "selected runs side by side with linked zoom and one slider; and has a Stop button for a running "
-            "engine run. New increments appear within the poll interval, imported once into each run's store. "
-            "JSON API: GET /api/runs, GET /api/runs/NAME, POST /api/runs/NAME/stop. Binds to 127.0.0.1; any "
-            "other --host needs a token, printed in the URL.")
-    p.add_argument("paths", nargs="+", metavar="PATH", help="run folder(s), or folder(s) of run folders")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only; "
-                   "reach it over SSH with ssh -L 8050:127.0.0.1:8050 NODE)")
-    p.add_argument("--port", type=int, default=8050, help="port (default 8050)")
-    p.add_argument("--poll", type=float, default=1.0, help="seconds between looks at the folders (default 1)")
-    p.add_argument("--token", help="the token another --host requires (default: a new random one)")
-    from cdem_post.serve.app import BACKENDS
-
-    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
-                   help="draw with WebGL (default; fluid with a GPU) or the 2-D canvas (faster in a browser "
-                        "without GPU, e.g. headless)")
-    p.set_defaults(func=cmd_serve)
-
-    p = sub(sp, "watch", "import increments while a simulation writes them", "Watch a run folder and import "
-            "each increment once it is complete, keeping the store current; one line per increment. Native "
-            "file events by default; --poll SECONDS for NFS/Lustre, which deliver no events for writes "
-            "from other nodes. Ctrl-C stops.")
-    p.add_argument("folder", help="run folder being written")
-    p.add_argument("--poll", type=float, help="poll every SECONDS instead of waiting for file events")
-    p.add_argument("--settle", type=float, default=0.5,
-                   help="seconds the newest file must stay unchanged to count as complete (default 0.5)")
-    p.add_argument("--png", help="keep a PNG of the newest increment here")
-    p.add_argument("--color", default="layer", choices=COLOR_CHOICES, help="colour of the PNG / window")
-    p.add_argument("--until-complete", action="store_true", help="exit when the run's completion marker appears")
-    p.add_argument("--timeout", type=float, help="stop after SECONDS")
-    p.add_argument("--no-window", action="store_true", help="no live window even when there is a display")
-    add_reader_options(p)
-    p.set_defaults(func=cmd_watch)
-
-    p = sub(sp, "view", "interactive viewer (slider, play, colour-by, zoom; follows a live run)",
-            "Open a window with the run: a slider over increments, play/pause, rewind, colour-by choice, "
-            "matplotlib's zoom and pan; it follows a running simulation.")
-    p.add_argument("path", help="run folder or store")
-    p.add_argument("--color", default="layer", choices=COLOR_CHOICES)
-    p.add_argument("--no-follow", action="store_true", help="do not look for new increments")
-    add_reader_options(p)
-    p.set_defaults(func=cmd_view)
-
-    p = sub(sp, "report", "figures of a run and an index page", "Write the figures a user wants from a run "
-            "(final geometry, total gamma_max, uplift/subsidence, displacement vectors, sigma_1 when there is "
-            "stress, an animation) and index.html showing them.")
-    p.add_argument("path", help="run folder or store")
-    p.add_argument("--out", required=True, help="folder to write (created)")
-    p.add_argument("--no-animation", action="store_true")
-    add_reader_options(p)
-    p.set_defaults(func=cmd_report)
-
-    p = sub(sp, "batch", "an analysis over many runs and increments, in parallel on Dask",
-            "Compute strain, stress, uplift, displacement or a report for many runs (a run folder, or a "
-            "folder of run folders such as a sweep) and increments as Dask tasks; results are written "
-            "next to each run (RUN/analysis/<analysis>_<N>.csv, RUN/report/).")
-    p.add_argument("paths", nargs="+", help="run folders or folders of run folders")
-    p.add_argument("--analysis", required=True, choices=["strain", "stress", "uplift", "displacement", "report"])
-    p.add_argument("--increments", default="last", help="last (default), all, 3,7,last or a slice 2:10:2")
-    p.add_argument("--reference", default="total")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", help="address of a running Dask scheduler")
-    g.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
-    p.add_argument("--no-progress", action="store_true")
-    p.set_defaults(func=cmd_batch)
-
-    p = sub(sp, "calibrate", "bulk C, phi and the repose angle of a calibration sweep",
-            "From the biaxial runs (and a repose-collapse run) of a sweep folder: stress-strain curves, "
-            "Mohr circles, the failure envelope with bulk cohesion C and friction angle phi and their "
-            "uncertainty, the repose angle, in one page.")
-    p.add_argument("sweep_dir", help="folder of run folders (cdem-engine sweep --preset biaxial-calibration)")
-    p.add_argument("--out", help="folder for the page and tables (default SWEEP_DIR/calibration)")
-    add_sigma_3_option(p)
-    p.set_defaults(func=cmd_calibrate)
-    return ap
-
-
-def cmd_batch(args) -> int:
-    from cdem_post.batch import run_batch
-
-    table = run_batch(args.paths, args.analysis, args.increments, args.reference, args.scheduler, args.workers,
-                      progress=False if args.no_progress else None)
-    for out in table["output"]:
-        print(out)
-    return 0
-
-
-def cmd_calibrate(args) -> int:
-    from cdem_post.batch import calibrate
-
-    res = calibrate(args.sweep_dir, args.out or os.path.join(args.sweep_dir, "calibration"), args.sigma_3)
-    print(f"bulk cohesion C = {res['cohesion_pa'] / 1e6:.4g} ± {res['cohesion_err_pa'] / 1e6:.2g} MPa")
-    print(f"friction angle phi = {res['friction_angle_deg']:.2f} ± {res['friction_angle_err_deg']:.2f} degrees "
-          f"({res['tests']} tests)")
-    if res["repose_angle_deg"] is not None:
-        print(f"repose angle = {res['repose_angle_deg']:.2f} ± {res['repose_angle_err_deg']:.2f} degrees")
-    print(res["index"])
-    return 0
-
-
-def _agg():
-    import matplotlib
-
-    matplotlib.use("Agg")
 
 
 def cmd_render(args) -> int:
@@ -377,6 +388,17 @@ def cmd_render(args) -> int:
     return 0
 
 
+@command
+def declare_animate(sp) -> None:
+    p = command.sub(sp, "animate", "animate the increments to a GIF (or MP4)", "Write an animation of the run's "
+            "increments: .gif with Pillow, .mp4 with imageio's ffmpeg plugin (pip install imageio-ffmpeg).")
+    p.add_argument("path", help="run folder or store")
+    p.add_argument("--out", required=True, help=".gif or .mp4 file")
+    add_animation_options(p)
+    p.add_argument("--odd-only", action="store_true", help="odd increments only (half the size)")
+    p.set_defaults(func=cmd_animate)
+
+
 def cmd_animate(args) -> int:
     _agg()
     from cdem_post.render.animate import animate
@@ -387,6 +409,22 @@ def cmd_animate(args) -> int:
     return 0
 
 
+@command
+def declare_compare(sp) -> None:
+    p = command.sub(sp, "compare", "draw two or more runs side by side (PNG, GIF or MP4)", "Draw runs side by side "
+            "with one view, one colour normalisation and one clock (each frame shows every run at the same "
+            "boundary displacement, or the same increment): the last frame as a .png, all of them as a .gif "
+            "or .mp4 — cdem's documents compared at the same time, as a file for a paper or a report.")
+    p.add_argument("paths", nargs="+", help="two or more run folders or stores")
+    p.add_argument("--out", required=True, help=".png (last frame), .gif or .mp4 file")
+    add_animation_options(p)
+    from cdem_post.render.compare import BY_CHOICES
+
+    p.add_argument("--by", choices=BY_CHOICES, default=BY_CHOICES[0],
+                   help="what links the runs' frames (default displacement)")
+    p.set_defaults(func=cmd_compare)
+
+
 def cmd_compare(args) -> int:
     _agg()
     from cdem_post.render.compare import compare
@@ -395,6 +433,30 @@ def cmd_compare(args) -> int:
     print(compare(runs, args.out, args.color, args.reference, args.by, args.quality, args.fps,
                   progress=False if args.no_progress else None))
     return 0
+
+
+@command
+def declare_serve(sp) -> None:
+    p = command.sub(sp, "serve", "watch, compare and stop runs in a browser", "Serve a web page of runs: PATH is a run "
+            "folder or a folder of run folders (a sweep's output, re-scanned so new runs appear). The page lists "
+            "every run with its status, increments, elements, displacement, increments per minute and ETA; draws "
+            "a run true-size, coloured by layer or a quantity, with a slider, play/pause and rewind; compares "
+            "selected runs side by side with linked zoom and one slider; and has a Stop button for a running "
+            "engine run. New increments appear within the poll interval, imported once into each run's store. "
+            "JSON API: GET /api/runs, GET /api/runs/NAME, POST /api/runs/NAME/stop. Binds to 127.0.0.1; any "
+            "other --host needs a token, printed in the URL.")
+    p.add_argument("paths", nargs="+", metavar="PATH", help="run folder(s), or folder(s) of run folders")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only; "
+                   "reach it over SSH with ssh -L 8050:127.0.0.1:8050 NODE)")
+    p.add_argument("--port", type=int, default=8050, help="port (default 8050)")
+    p.add_argument("--poll", type=float, default=1.0, help="seconds between looks at the folders (default 1)")
+    p.add_argument("--token", help="the token another --host requires (default: a new random one)")
+    from cdem_post.serve.app import BACKENDS
+
+    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
+                   help="draw with WebGL (default; fluid with a GPU) or the 2-D canvas (faster in a browser "
+                        "without GPU, e.g. headless)")
+    p.set_defaults(func=cmd_serve)
 
 
 def cmd_serve(args) -> int:
@@ -408,6 +470,27 @@ def cmd_serve(args) -> int:
           open_message=lambda url: print(f"serving {len(args.paths)} path(s) at {url}  (Ctrl-C to stop)", flush=True),
           backend=args.backend)
     return 0
+
+
+@command
+def declare_watch(sp) -> None:
+    from cdem_post.render.figure import COLOR_CHOICES
+
+    p = command.sub(sp, "watch", "import increments while a simulation writes them", "Watch a run folder and import "
+            "each increment once it is complete, keeping the store current; one line per increment. Native "
+            "file events by default; --poll SECONDS for NFS/Lustre, which deliver no events for writes "
+            "from other nodes. Ctrl-C stops.")
+    p.add_argument("folder", help="run folder being written")
+    p.add_argument("--poll", type=float, help="poll every SECONDS instead of waiting for file events")
+    p.add_argument("--settle", type=float, default=0.5,
+                   help="seconds the newest file must stay unchanged to count as complete (default 0.5)")
+    p.add_argument("--png", help="keep a PNG of the newest increment here")
+    p.add_argument("--color", default="layer", choices=COLOR_CHOICES, help="colour of the PNG / window")
+    p.add_argument("--until-complete", action="store_true", help="exit when the run's completion marker appears")
+    p.add_argument("--timeout", type=float, help="stop after SECONDS")
+    p.add_argument("--no-window", action="store_true", help="no live window even when there is a display")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_watch)
 
 
 def cmd_watch(args) -> int:
@@ -449,6 +532,20 @@ def cmd_watch(args) -> int:
     return 1 if failure else 0
 
 
+@command
+def declare_view(sp) -> None:
+    from cdem_post.render.figure import COLOR_CHOICES
+
+    p = command.sub(sp, "view", "interactive viewer (slider, play, colour-by, zoom; follows a live run)",
+            "Open a window with the run: a slider over increments, play/pause, rewind, colour-by choice, "
+            "matplotlib's zoom and pan; it follows a running simulation.")
+    p.add_argument("path", help="run folder or store")
+    p.add_argument("--color", default="layer", choices=COLOR_CHOICES)
+    p.add_argument("--no-follow", action="store_true", help="do not look for new increments")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_view)
+
+
 def cmd_view(args) -> int:
     from cdem_post.view import Viewer
     from cdem_post.watch import has_display
@@ -458,6 +555,18 @@ def cmd_view(args) -> int:
                              "report, or watch --png")
     Viewer(open_from_args(args), color=args.color, follow=not args.no_follow).show()
     return 0
+
+
+@command
+def declare_report(sp) -> None:
+    p = command.sub(sp, "report", "figures of a run and an index page", "Write the figures a user wants from a run "
+            "(final geometry, total gamma_max, uplift/subsidence, displacement vectors, sigma_1 when there is "
+            "stress, an animation) and index.html showing them.")
+    p.add_argument("path", help="run folder or store")
+    p.add_argument("--out", required=True, help="folder to write (created)")
+    p.add_argument("--no-animation", action="store_true")
+    add_reader_options(p)
+    p.set_defaults(func=cmd_report)
 
 
 def cmd_report(args) -> int:
@@ -470,118 +579,55 @@ def cmd_report(args) -> int:
     return 0
 
 
-def _write_or_print(df, out) -> None:
-    from cdem_post.export import write_csv
+@command
+def declare_batch(sp) -> None:
+    p = command.sub(sp, "batch", "an analysis over many runs and increments, in parallel on Dask",
+            "Compute strain, stress, uplift, displacement or a report for many runs (a run folder, or a "
+            "folder of run folders such as a sweep) and increments as Dask tasks; results are written "
+            "next to each run (RUN/analysis/<analysis>_<N>.csv, RUN/report/).")
+    p.add_argument("paths", nargs="+", help="run folders or folders of run folders")
+    p.add_argument("--analysis", required=True, choices=["strain", "stress", "uplift", "displacement", "report"])
+    p.add_argument("--increments", default="last", help="last (default), all, 3,7,last or a slice 2:10:2")
+    p.add_argument("--reference", default="total")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", help="address of a running Dask scheduler")
+    g.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_batch)
 
-    if out:
-        print(write_csv(df, out))
-    else:
-        df.to_csv(sys.stdout, index=False, float_format="%.12g")
 
+def cmd_batch(args) -> int:
+    from cdem_post.batch import run_batch
 
-def cmd_analysis(args) -> int:
-    from cdem_post import analysis
-
-    run = open_from_args(args)
-    if args.analysis == "stress":
-        df = analysis.stress(run, args.increment)
-    elif args.analysis == "strain":
-        df = analysis.strain(run, args.increment, args.reference, frame=args.frame, cutoff_m=args.cutoff,
-                             include_walls=args.include_walls, max_condition=args.max_condition, lag=args.lag)
-        bad = int((~df["well_conditioned"] & df["valid"]).sum())
-        print(f"strain: {int(df['valid'].sum())} of {len(df)} elements fitted, {bad} flagged "
-              "ill-conditioned (well_conditioned = False)", file=sys.stderr)
-    else:
-        fn = getattr(analysis, args.analysis)
-        df = fn(run, args.increment, args.reference, lag=args.lag)
-    _write_or_print(df, args.out)
+    table = run_batch(args.paths, args.analysis, args.increments, args.reference, args.scheduler, args.workers,
+                      progress=False if args.no_progress else None)
+    for out in table["output"]:
+        print(out)
     return 0
 
 
-def cmd_export_sspx(args) -> int:
-    from cdem_post.export import export_sspx
-
-    run = open_from_args(args)
-    res = export_sspx(run, args.out, args.increment, args.reference, layout=args.sspx_layout, frame=args.frame,
-                      include_walls=args.include_walls, lag=args.lag)
-    print(f"{res.rows} elements written; left out: {res.skipped_walls} wall elements, {res.skipped_absent} "
-          "without a displacement (absent at the reference or now)", file=sys.stderr)
-    print(res.path)
-    return 0
-
-
-def cmd_export_series(args) -> int:
-    from cdem_post.export import to_dump, to_vtk
-
-    run = open_from_args(args)
-    progress = False if args.no_progress else None
-    if args.series == "export-vtk":
-        res = to_vtk(run, args.out, args.increments, args.reference, args.quantities, args.lag, progress=progress,
-                     faults=args.faults)
-    else:
-        res = to_dump(run, args.out, args.increments, args.reference, args.quantities, args.lag, progress=progress)
-    print(f"{len(res.increments)} increments written ({res.absent} absent element rows left out)"
-          + (f"; the collection's times are the {res.time_axis}" if args.series == "export-vtk" else ""),
-          file=sys.stderr)
-    for path in [p for p in res.paths if p.endswith(".pvd")] if args.series == "export-vtk" else res.paths:
-        print(path)
-    return 0
+@command
+def declare_calibrate(sp) -> None:
+    p = command.sub(sp, "calibrate", "bulk C, phi and the repose angle of a calibration sweep",
+            "From the biaxial runs (and a repose-collapse run) of a sweep folder: stress-strain curves, "
+            "Mohr circles, the failure envelope with bulk cohesion C and friction angle phi and their "
+            "uncertainty, the repose angle, in one page.")
+    p.add_argument("sweep_dir", help="folder of run folders (cdem-engine sweep --preset biaxial-calibration)")
+    p.add_argument("--out", help="folder for the page and tables (default SWEEP_DIR/calibration)")
+    add_sigma_3_option(p)
+    p.set_defaults(func=cmd_calibrate)
 
 
-def cmd_structure(args) -> int:
-    from cdem_post.analysis.structures import structure, summary_table
+def cmd_calibrate(args) -> int:
+    from cdem_post.batch import calibrate
 
-    run = open_from_args(args)
-    res = structure(run, args.increment, args.lag, progress=False if args.no_progress else None)
-    paths = res.write(args.out)
-    print(summary_table(res))
-    for note in res.notes:
-        print(f"note: {note}", file=sys.stderr)
-    for path in paths:
-        print(path)
-    return 0
-
-
-def cmd_biaxial(args) -> int:
-    from cdem_post.analysis.calibration import biaxial_calibration
-    from cdem_post.render.calibration import write_calibration
-
-    runs = [open_from_args(args, f) for f in args.folders]
-    curves, points, fit = biaxial_calibration(runs, args.sigma_3)
-    os.makedirs(args.out, exist_ok=True)
-    paths = write_calibration(curves, points, fit, args.out)
-    err = lambda v: "" if not v == v else f" ± {v:.3g}"  # noqa: E731  (NaN below 3 tests)
-    print(f"bulk cohesion C = {fit.cohesion_pa / 1e6:.4g} MPa{err(fit.cohesion_err_pa / 1e6)}")
-    print(f"friction angle phi = {fit.friction_angle_deg:.2f}{err(fit.friction_angle_err_deg)} degrees "
-          f"({fit.points} tests, R^2 = {fit.r_squared:.4f})")
-    for p in paths:
-        print(p)
-    return 0
-
-
-def cmd_repose(args) -> int:
-    from cdem_post.analysis.calibration import repose_angle
-
-    run = open_from_args(args)
-    res = repose_angle(run, args.increment)
-    for _, f in res.flanks.iterrows():
-        print(f"{f['flank']} flank: {f['angle_deg']:.2f} ± {f['angle_err_deg']:.2f} degrees ({f['points']} surface points)")
-    print(f"repose angle = {res.angle_deg:.2f} ± {res.angle_err_deg:.2f} degrees")
-    if args.out:
-        _write_or_print(res.surface, args.out)
-    return 0
-
-
-def cmd_import(args) -> int:
-    from cdem_post.importer import import_run
-    from cdem_post.summary import import_json, summary_text
-
-    res = import_run(args.path, store=args.store, progress=False if args.no_progress else None,
-                     identity="match" if args.match_identity else "strict", **reader_options(args))
-    if args.json:
-        print(json.dumps(import_json(res)))
-    else:
-        print(summary_text(res))
+    res = calibrate(args.sweep_dir, args.out or os.path.join(args.sweep_dir, "calibration"), args.sigma_3)
+    print(f"bulk cohesion C = {res['cohesion_pa'] / 1e6:.4g} ± {res['cohesion_err_pa'] / 1e6:.2g} MPa")
+    print(f"friction angle phi = {res['friction_angle_deg']:.2f} ± {res['friction_angle_err_deg']:.2f} degrees "
+          f"({res['tests']} tests)")
+    if res["repose_angle_deg"] is not None:
+        print(f"repose angle = {res['repose_angle_deg']:.2f} ± {res['repose_angle_err_deg']:.2f} degrees")
+    print(res["index"])
     return 0
 
 

@@ -10,5 +10,10 @@ from cdem_post.analysis.stress import principal_stress, region_average_stress, s
 from cdem_post.analysis.structures import Structure, StructureRules, structure
 from cdem_post.analysis.uplift import symmetric_limits, uplift
 
-__all__ = ["displacement", "resolve_reference", "strain", "strain_arrays", "stress", "principal_stress",
+#: the per-element tables, by name (the CLI's analysis commands and cdem-post batch): each takes
+#: (run, current, reference=..., lag=...) but stress, which needs no reference: (run, current)
+TABLES = {"displacement": displacement, "strain": strain, "stress": stress, "uplift": uplift}
+NEEDS_REFERENCE = {"displacement": True, "strain": True, "stress": False, "uplift": True}
+
+__all__ = ["TABLES", "NEEDS_REFERENCE", "displacement", "resolve_reference", "strain", "strain_arrays", "stress", "principal_stress",
            "region_average_stress", "uplift", "symmetric_limits", "structure", "Structure", "StructureRules"]
