@@ -257,10 +257,12 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path):
 
 
 def test_same_result_for_one_and_two_threads(tmp_path):
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("this machine has one core: one and two threads cannot be compared")
     before = numba.get_num_threads()
     outs = []
     try:
-        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+        for threads in (1, 2):
             numba.set_num_threads(threads)
             folder = tmp_path / f"t{threads}"
             Simulation(tiny("total_time=30"), folder).run(progress=False)

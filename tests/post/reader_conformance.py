@@ -85,10 +85,15 @@ class ReaderConformance:
             assert (a.number, a.step, a.time, a.displacement) == (c.number, c.step, c.time, c.displacement)
 
     def test_metadata(self, reference):
+        """Every reference says what each increment's step, time and displacement are (None where the
+        format gives none), and the reader gives exactly that."""
         run = self.open(reference)
-        for inc, meta in zip(run, reference.get("meta", [{}] * len(run))):
+        assert len(reference["meta"]) == len(run)
+        for inc, meta in zip(run, reference["meta"]):
             for key in ("step", "time", "displacement"):
                 value = getattr(inc, key)
                 assert value is None or isinstance(value, float)
-                if key in meta:
-                    assert value == pytest.approx(meta[key])
+                if meta[key] is None:
+                    assert value is None, (inc.number, key)
+                else:
+                    assert value == pytest.approx(meta[key]), (inc.number, key)

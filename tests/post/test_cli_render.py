@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 
 import imageio.v3 as iio
+import numpy as np
 import pytest
 
 from cdem_post.cli import main
@@ -13,12 +14,29 @@ from tests.conftest import REPO
 SAMPLE = str(REPO / "sample_runs" / "normal-fault")
 
 
-def test_render_cli(tmp_path, capsys):
-    out = tmp_path / "u.png"
-    assert main(["render", SAMPLE, "--color", "uplift", "--highlight", "9-12", "--out", str(out)]) == 0
-    assert capsys.readouterr().out.strip() == str(out)
-    assert iio.imread(out).shape[2] in (3, 4)
-    assert main(["render", SAMPLE, "--highlight", "x", "--out", str(out)]) == 2
+def _near(image, rgb, tol=40) -> int:
+    """How many pixels of an RGB(A) image lie within ``tol`` (sum of channel differences) of ``rgb``."""
+    return int((np.abs(image[..., :3].astype(int) - np.array(rgb)).sum(axis=2) < tol).sum())
+
+
+def test_render_cli_draws_what_it_is_asked(tmp_path, capsys):
+    from cdem_post.render import elements as el
+
+    blue = [int(255 * c) for c in el.HIGHLIGHT[:3]]
+    plain, lit = tmp_path / "plain.png", tmp_path / "lit.png"
+    assert main(["render", SAMPLE, "--out", str(plain)]) == 0
+    assert main(["render", SAMPLE, "--highlight", "9-12", "--out", str(lit)]) == 0
+    assert capsys.readouterr().out.split()[-1] == str(lit)
+    a, b = iio.imread(plain), iio.imread(lit)
+    assert _near(a, blue) == 0 and _near(b, blue) > 5000  # the highlighted layers, in their colour
+    # uplift on a normal fault's hanging wall: the right side subsides (blue of RdBu_r), the left does not
+    up = tmp_path / "u.png"
+    assert main(["render", SAMPLE, "--color", "uplift", "--out", str(up)]) == 0
+    u = iio.imread(up)[..., :3].astype(int)
+    w = u.shape[1]
+    bluish = (u[..., 2] - u[..., 0]) > 60
+    assert bluish[:, w // 2:int(0.8 * w)].sum() > 5 * bluish[:, int(0.1 * w):int(0.3 * w)].sum()
+    assert main(["render", SAMPLE, "--highlight", "x", "--out", str(up)]) == 2
 
 
 @pytest.mark.parametrize("odd", [False, True])
@@ -44,8 +62,11 @@ def test_report(tmp_path, capsys):
     page = (out / "index.html").read_text()
     images = re.findall(r"<img src='([^']+)'", page)
     assert {"geometry.png", "gamma_max.png", "uplift.png", "displacement.png", "animation.gif"} <= set(images)
-    for name in images:
-        assert (out / name).stat().st_size > 5000
+    pictures = {name: iio.imread(out / name, index=0) for name in images}
+    for name, im in pictures.items():  # real pictures: many colours, and each quantity a picture of its own
+        assert len(np.unique(im[..., :3].reshape(-1, 3), axis=0)) > 50, name
+    assert not np.array_equal(pictures["geometry.png"], pictures["gamma_max.png"])
+    assert "<h2>Structures</h2>" in page and "faults.png" in images and "throw.png" in images
 
 
 def test_view_needs_a_display(monkeypatch, capsys):

@@ -33,7 +33,7 @@ class TestStressFolder(ReaderConformance):
         cols = write_run(folder, counts=(30, 30), stress=True)
         names = ("x", "y", "radius", "layer", "sxx", "syy", "sxy")
         return {"path": folder, "expected": [_stack(c, names) for c in cols], "columns": names,
-                "numbers": [0, 1]}
+                "numbers": [0, 1], "meta": [{"step": 100 * k, "time": 2.5 * k, "displacement": 10.0 * k} for k in range(2)]}
 
 
 class TestForeignFolder(ReaderConformance):
@@ -56,7 +56,8 @@ class TestForeignFolder(ReaderConformance):
                                                  [float(f"{c:.3f}") for c in vals[:, 2]], vals[:, 3]])))
         expected.sort(key=lambda t: t[0])  # natural order: 2, 9, 10
         return {"path": folder, "options": {"pattern": "inc_*.dat"}, "expected": [e for _, e in expected],
-                "columns": ("x", "y", "radius", "layer"), "numbers": [2, 9, 10]}
+                "columns": ("x", "y", "radius", "layer"), "numbers": [2, 9, 10],
+                "meta": [{"step": None, "time": None, "displacement": None}] * 3}  # a header without names
 
 
 class TestColumnMap(ReaderConformance):
@@ -75,7 +76,8 @@ class TestColumnMap(ReaderConformance):
         (folder / "modelresults1.txt").write_text(text)
         expected = np.column_stack([vals[:, 1], vals[:, 2], vals[:, 4], vals[:, 0], vals[:, 5]])
         return {"path": folder, "options": {"columns": "layer,x,y,-,radius,porosity"},
-                "expected": [expected], "columns": ("x", "y", "radius", "layer", "porosity"), "numbers": [1]}
+                "expected": [expected], "columns": ("x", "y", "radius", "layer", "porosity"), "numbers": [1],
+                "meta": [{"step": None, "time": None, "displacement": None}]}
 
 
 def write(folder, name, text):

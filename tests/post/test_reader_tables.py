@@ -27,11 +27,16 @@ def _points(tmp_path, frame):
     return p, [np.column_stack([ref, nan, ones]), np.column_stack([cur, nan, ones])]
 
 
+#: a displacement table's two increments (the reference and the deformed state) carry no step, time or
+#: displacement
+NO_META = [{"step": None, "time": None, "displacement": None}] * 2
+
+
 class TestPointsEulerian(ReaderConformance):
     @pytest.fixture
     def reference(self, tmp_path):
         p, exp = _points(tmp_path, "eulerian")
-        return {"path": p, "expected": exp, "columns": ("x", "y", "radius", "layer"), "numbers": [0, 1]}
+        return {"path": p, "expected": exp, "columns": ("x", "y", "radius", "layer"), "numbers": [0, 1], "meta": NO_META}
 
 
 class TestPointsLagrangian(ReaderConformance):
@@ -39,7 +44,7 @@ class TestPointsLagrangian(ReaderConformance):
     def reference(self, tmp_path):
         p, exp = _points(tmp_path, "lagrangian")
         return {"path": p, "options": {"frame": "lagrangian"}, "expected": exp,
-                "columns": ("x", "y", "radius", "layer"), "numbers": [0, 1]}
+                "columns": ("x", "y", "radius", "layer"), "numbers": [0, 1], "meta": NO_META}
 
 
 class TestCdemLayout(ReaderConformance):
@@ -56,7 +61,8 @@ class TestCdemLayout(ReaderConformance):
         p.write_text("\n".join(rows))  # no newline after the last row, like FTB.txt
         ref = np.column_stack([xy, r, layer])
         cur = np.column_stack([xy + u, r, layer])
-        return {"path": p, "expected": [ref, cur], "columns": ("x", "y", "radius", "layer"), "numbers": [0, 1]}
+        return {"path": p, "expected": [ref, cur], "columns": ("x", "y", "radius", "layer"), "numbers": [0, 1],
+                "meta": NO_META}
 
 
 def test_equilibration_is_the_reference(tmp_path):

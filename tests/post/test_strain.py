@@ -155,12 +155,14 @@ def test_crowded_blocks_equal_naive_lstsq():
 
 
 def test_result_is_independent_of_thread_count():
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("this machine has one core: one and two threads cannot be compared")
     px, py, ux, uy, use = random_field(2000, seed=3)
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
         one = fit_strain(px, py, ux, uy, use, 250.0)
-        numba.set_num_threads(before)
+        numba.set_num_threads(2)
         many = fit_strain(px, py, ux, uy, use, 250.0)
     finally:
         numba.set_num_threads(before)
