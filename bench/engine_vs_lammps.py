@@ -128,7 +128,7 @@ def time_ours(disks: np.ndarray, steps: int, width: float) -> float:
 
 
 def sample_run() -> tuple[float, float]:
-    from cdem_engine.setup import read_runtime
+    from cdem_engine.runtime import read_runtime
     from cdem_engine.simulation import Simulation
 
     params = read_runtime(os.path.join(os.path.dirname(HERE), "sample_runs", "normal-fault.txt"))

@@ -21,7 +21,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import numpy as np  # noqa: E402
 
 import cdem_post  # noqa: E402
-from cdem_engine.setup import read_runtime  # noqa: E402
+from cdem_engine.runtime import read_runtime  # noqa: E402
 from cdem_engine.simulation import Simulation  # noqa: E402
 
 RUNTIME = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "sample_runs",

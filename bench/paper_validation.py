@@ -57,7 +57,8 @@ STRUCTURES = ("normal-fault", "reverse-fault", "caldera", "detachment", "fold-th
 
 def cases() -> dict[str, list[tuple[str, str, list[str]]]]:
     """Group name -> [(run name, scenario, --set overrides)]."""
-    from cdem_engine.setup import derive, read_runtime
+    from cdem_engine.constants import derive
+    from cdem_engine.runtime import read_runtime
 
     out: dict[str, list] = {}
     out["fig4a"] = [(f"fig4a_P{p}", "biaxial", BIAXIAL + ["total_time=2220", "equilibration_time=800",
@@ -90,7 +91,8 @@ def run_case(folder: str, scenario: str, overrides: list[str], fresh: bool) -> d
     import numba
 
     numba.set_num_threads(1)
-    from cdem_engine.setup import format_runtime, read_runtime, scenario_parameters
+    from cdem_engine.runtime import format_runtime, read_runtime
+    from cdem_engine.scenarios import scenario_parameters
     from cdem_engine.simulation import Simulation
 
     base = scenario_parameters(scenario)

@@ -1,7 +1,7 @@
 """The assembly: packing, cutting to size, layering, walls, and the packing cache (BRIEF §3).
 
 Packing (gravitational deposition, as cdem2D's pre-packed assemblies are made): disks of the four
-radii, drawn with the number fractions of :data:`~cdem_engine.setup.RADIUS_FRACTIONS` (those of
+radii, drawn with the number fractions of :data:`~cdem_engine.constants.RADIUS_FRACTIONS` (those of
 cdem2D's own public result), are placed at random over a box taller than the assembly and
 pre-arranged geometrically (overlapping pairs pushed apart while a shrinking "gravity" step draws
 every disk down), then deposited for real: a frictionless DEM settling under gravity in a walled
@@ -24,7 +24,7 @@ import os
 import numpy as np
 from scipy.spatial import cKDTree
 
-from cdem_engine.setup import DAMPING_PER_RADIUS, KN_PER_RADIUS, RADIUS_FRACTIONS
+from cdem_engine.constants import DAMPING_PER_RADIUS, KN_PER_RADIUS, RADIUS_FRACTIONS
 from cdem_post.shared.runfolder import atomic_write
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.model import PREGROWTH_LAYERS

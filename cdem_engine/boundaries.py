@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cdem_engine.assembly import wall_line
-from cdem_engine.setup import Derived, Parameters
+from cdem_engine.constants import Derived
+from cdem_engine.runtime import Parameters
 from cdem_post.shared.geometry import edge_load
 
 

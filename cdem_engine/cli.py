@@ -36,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 @command
 def declare_init(sp) -> None:
-    from cdem_engine.setup import SCENARIOS
+    from cdem_engine.scenarios import SCENARIOS
 
     p = command.sub(sp, "init", "print a fully commented runtime file for a scenario",
                    "Print a runtime file (key = value, every key commented with its meaning and range) for one of "
@@ -46,7 +46,8 @@ def declare_init(sp) -> None:
 
 
 def cmd_init(args) -> int:
-    from cdem_engine.setup import SCENARIOS, format_runtime, scenario_parameters
+    from cdem_engine.runtime import format_runtime
+    from cdem_engine.scenarios import SCENARIOS, scenario_parameters
 
     title, _ = SCENARIOS[args.scenario]
     sys.stdout.write(format_runtime(scenario_parameters(args.scenario),
@@ -72,7 +73,7 @@ def declare_run(sp) -> None:
 def cmd_run(args) -> int:
     import numba
 
-    from cdem_engine.setup import read_runtime
+    from cdem_engine.runtime import read_runtime
     from cdem_engine.simulation import Simulation  # sets the OpenMP threading layer first
 
     if args.threads is not None:

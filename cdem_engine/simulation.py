@@ -44,7 +44,8 @@ from cdem_engine import kernels
 from cdem_post.shared import runfolder
 from cdem_engine.assembly import layers_of, packed_assembly, write_assembly
 from cdem_engine.boundaries import Biaxial, confining_forces, make_boundary, overburden_forces
-from cdem_engine.setup import COHESION_LAWS, Derived, Parameters, derive, format_runtime
+from cdem_engine.constants import Derived, derive
+from cdem_engine.runtime import COHESION_LAWS, Parameters, format_runtime
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.model import PREGROWTH_LAYERS, weak_layers
 

@@ -89,7 +89,7 @@ def _safe(name: str) -> str:
 
 def load_sweep(path) -> Sweep:
     """Read and check a sweep file (module docstring); every variant is validated by the engine."""
-    from cdem_engine.setup import read_runtime
+    from cdem_engine.runtime import read_runtime
 
     path = os.fspath(path)
     try:
@@ -161,7 +161,7 @@ def run_one(base: str | None, settings: tuple[str, ...], folder: str, threads: i
     """One run as a Dask task: fresh, or resumed from its checkpoint. Never raises for a bad run."""
     import numba
 
-    from cdem_engine.setup import read_runtime
+    from cdem_engine.runtime import read_runtime
     from cdem_engine.simulation import Simulation
 
     t = time.perf_counter()
@@ -264,7 +264,7 @@ CALIBRATION_PRESSURES_PA = (0.0, 5e6, 10e6, 15e6, 20e6)
 
 def biaxial_calibration_sweep(runtime: str | None, repose: bool = False, extra: list[str] | None = None) -> Sweep:
     """The paper's calibration of one material: biaxial tests at 0-20 MPa (+ a repose test)."""
-    from cdem_engine.setup import read_runtime
+    from cdem_engine.runtime import read_runtime
 
     extra = list(extra or [])
     biaxial = ["boundary=biaxial", "gravity=0", "calculate_stress=true", "wall_friction=0"]

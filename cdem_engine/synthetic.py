@@ -37,11 +37,10 @@ import numpy as np
 
 from cdem_post.shared import runfolder
 from cdem_engine.assembly import relaxed_packing
+from cdem_engine.constants import RADII_UNITS
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.model import PREGROWTH_LAYERS
 
-#: cdem's four element radii, in model units (BRIEF §3)
-RADII_UNITS = (0.05, 0.075, 0.1, 0.125)
 FAULT_KINDS = ("normal", "reverse", "graben", "listric")
 
 

@@ -13,7 +13,7 @@ def on_config(config):
 
 
 def runtime_keys_table() -> str:
-    from cdem_engine.setup import KEYS
+    from cdem_engine.runtime import KEYS
 
     rows = ["| key | default | unit | meaning |", "|---|---|---|---|"]
     for name, key in KEYS.items():

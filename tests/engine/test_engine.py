@@ -14,7 +14,9 @@ import pytest
 import cdem_post
 from cdem_engine import kernels
 from cdem_engine.cli import main as engine_main
-from cdem_engine.setup import KN_TABLE1, derive, read_runtime, scenario_parameters
+from cdem_engine.constants import KN_TABLE1, derive
+from cdem_engine.runtime import read_runtime
+from cdem_engine.scenarios import scenario_parameters
 from cdem_engine.simulation import Simulation
 from cdem_post.cli import main as post_main
 from cdem_post.errors import CdemInputError
@@ -87,7 +89,7 @@ def test_cli_errors_exit_2(tmp_path, capsys):
 
 
 def test_init_prints_a_runtime_that_reads_back(tmp_path, capsys):
-    from cdem_engine.setup import SCENARIOS
+    from cdem_engine.scenarios import SCENARIOS
 
     brief_names = {"default", "normal-fault", "reverse-fault", "caldera", "piston", "detachment", "repose-collapse",
                    "biaxial", "listric", "irregular-fault", "flexural-slip", "weak-substrate", "growth-normal-fault",

@@ -11,7 +11,8 @@ import pytest
 
 import cdem_post
 from cdem_engine.assembly import packed_assembly
-from cdem_engine.setup import KN_TABLE1, RADIUS_FRACTIONS, read_runtime
+from cdem_engine.constants import KN_TABLE1, RADIUS_FRACTIONS
+from cdem_engine.runtime import read_runtime
 from cdem_engine.simulation import Simulation
 from cdem_post.analysis.outline import critical_height, scarps
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cdem_post
-from cdem_engine.setup import read_runtime
+from cdem_engine.runtime import read_runtime
 from cdem_engine.simulation import Simulation
 from cdem_post.errors import CdemInputError
 

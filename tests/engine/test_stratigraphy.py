@@ -7,7 +7,7 @@ import pytest
 
 import cdem_post
 from cdem_engine.boundaries import overburden_forces
-from cdem_engine.setup import read_runtime
+from cdem_engine.runtime import read_runtime
 from cdem_engine.simulation import Simulation
 from cdem_post.errors import CdemInputError
 from cdem_post.render.elements import weak_mask

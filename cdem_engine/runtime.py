@@ -1,19 +1,11 @@
-"""The runtime file → validated, frozen parameters, and every derived constant (BRIEF §3, §3b).
+"""The runtime file → validated, frozen parameters (BRIEF §3, §3b).
 
-Runtime file: ``key = value`` lines, ``#`` comments, blank lines; keys of :data:`KEYS`. Every
-value is checked against its type and range; an unknown key, a bad value or an inconsistent
-combination is a :class:`~cdem_post.errors.CdemInputError` naming the key, the value, the allowed
-range and the line.
-
-Derived constants (Table 1, Eq. 5 of Cardozo & Hardy 2023):
-
-- radii: 0.05, 0.075, 0.1, 0.125 units (halved with ``half_radii``) × ``unit_scaling`` metres;
-- masses per metre of thickness ``m = ρ π r²``;
-- ``Kn = Ks = 1.544871985e9 N/m``; with ``modify_constants_by_unit_scaling`` and a unit scaling
-  below 1000 m, ``Kn = Ks = R_avg · 19944125.80`` and damping ``ν = R_avg · 1091596.58 N·s/m``
-  (R_avg the average of the radii in use); otherwise ``ν = dt · 3.0e9``;
-- ``dt = 0.25 sqrt(min mass / Kn)``;
-- boundary velocity ``v = 25 m/s² × dt`` (BRIEF §3: it reproduces the paper's runtimes).
+Runtime file: ``key = value`` lines, ``#`` comments, blank lines; keys of :data:`KEYS` (the one schema:
+each key's default, type, range or choices, meaning and unit). Every value is checked against its
+type and range; an unknown key, a bad value or an inconsistent combination is a
+:class:`~cdem_post.errors.CdemInputError` naming the key, the value, the allowed range and the line.
+The constants derived from the parameters are in :mod:`cdem_engine.constants`; the paper's set-ups in
+:mod:`cdem_engine.scenarios`.
 """
 
 from __future__ import annotations
@@ -24,19 +16,6 @@ import re
 from dataclasses import asdict, dataclass, fields
 
 from cdem_post.errors import CdemInputError
-
-RADII_UNITS = (0.05, 0.075, 0.1, 0.125)
-#: Number fractions of the four radius classes (smallest first). Not given in the paper; these are
-#: the fractions of the one public cdem2D result (nfcd/structuralGeology data/FTB.txt, 42,409
-#: elements: 14,459 / 15,657 / 5,504 / 6,789), which also fix its density: 86.5 % of the box
-#: covered by nominal disk area. Equal fractions would give the paper's 2,121 elements in 10 x 5
-#: units only at 112 % coverage (docs/VALIDATION.md).
-RADIUS_FRACTIONS = (0.341, 0.369, 0.130, 0.160)
-KN_TABLE1 = 1.544871985e9  # N/m
-KN_PER_RADIUS = 19944125.80  # N/m per m of average radius (Eq. 5)
-DAMPING_PER_RADIUS = 1091596.58  # N s/m per m of average radius (Eq. 5)
-DAMPING_PER_DT = 3.0e9  # N s/m per s of time step (Table 1)
-BOUNDARY_ACCELERATION = 25.0  # m/s^2: v = 25 dt
 
 MATERIALS = ("frictional-cohesive", "bonded")
 COHESION_LAWS = ("additive", "normal", "literal", "tensile-bond", "tensile-normal")
@@ -116,7 +95,6 @@ KEYS: dict[str, Key] = {
     "lower_growth_layers": Key(10, int, 0, 1000, doc="growth layers in the lower sequence (drawn in blue; the "
                                "upper ones green)"),
 }
-_UNSUPPORTED: set[str] = set()
 
 _LINE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*?)\s*$")
 
@@ -199,20 +177,12 @@ def _check(key: str, spec: Key, value, where: "_Where"):
     if value is None:
         return
     if spec.choices is not None and value not in spec.choices:
-        if key in _UNSUPPORTED:
-            raise where.error(f"{key} = {value!r}: {spec.doc} (this engine does not provide it yet; "
-                                 f"remove the line or set it to {spec.default!r})")
         raise where.error(f"{key} = {value!r}: expected one of {', '.join(map(str, spec.choices))}")
     if spec.kind in (int, float):
         if not math.isfinite(value) or (spec.low is not None and value < spec.low) or \
                 (spec.high is not None and value > spec.high):
-            if key in _UNSUPPORTED:
-                raise where.error(f"{key} = {value!r}: {spec.doc} (remove the line or set it to "
-                                     f"{spec.default!r})")
             unit = f" {spec.unit}" if spec.unit else ""
             raise where.error(f"{key} = {value!r}: allowed range {spec.low:g} to {spec.high:g}{unit}")
-    if spec.kind is bool and key in _UNSUPPORTED and value:
-        raise where.error(f"{key} = true: {spec.doc} (remove the line or set it to false)")
 
 
 def read_runtime(path: str | os.PathLike | None, overrides: list[str] | None = None) -> Parameters:
@@ -306,43 +276,6 @@ def _check_consistency(p: dict) -> None:
                              f"reverse-fault boundaries, not {p['boundary']}")
 
 
-@dataclass(frozen=True)
-class Derived:
-    """Everything derived from the parameters at initialisation (SI units)."""
-
-    radii_m: tuple[float, ...]
-    average_radius_m: float
-    max_radius_m: float
-    min_mass_kg: float
-    kn_n_per_m: float
-    ks_n_per_m: float
-    damping_ns_per_m: float
-    dt_s: float
-    steps_total: int
-    steps_equilibration: int
-    boundary_velocity_m_per_s: float
-    width_m: float
-    height_m: float
-    eq5_constants: bool
-
-
-def derive(p: Parameters) -> Derived:
-    """Derived constants (module docstring)."""
-    scale = p.unit_scaling * (0.5 if p.half_radii else 1.0)
-    radii = tuple(r * scale for r in RADII_UNITS)
-    r_avg = sum(radii) / len(radii)
-    min_mass = p.density * math.pi * radii[0] ** 2
-    eq5 = p.modify_constants_by_unit_scaling and p.unit_scaling < 1000.0
-    kn = r_avg * KN_PER_RADIUS if eq5 else KN_TABLE1
-    dt = 0.25 * math.sqrt(min_mass / kn)
-    damping = r_avg * DAMPING_PER_RADIUS if eq5 else dt * DAMPING_PER_DT
-    return Derived(radii_m=radii, average_radius_m=r_avg, max_radius_m=radii[-1], min_mass_kg=min_mass,
-                   kn_n_per_m=kn, ks_n_per_m=kn, damping_ns_per_m=damping, dt_s=dt,
-                   steps_total=int(round(p.total_time / dt)), steps_equilibration=int(round(p.equilibration_time / dt)),
-                   boundary_velocity_m_per_s=BOUNDARY_ACCELERATION * dt, width_m=p.width * p.unit_scaling,
-                   height_m=p.height * p.unit_scaling, eq5_constants=eq5)
-
-
 def format_runtime(p: Parameters, title: str) -> str:
     """A fully commented runtime file for these parameters."""
     lines = [f"# {t}" for t in title.splitlines()]
@@ -350,8 +283,6 @@ def format_runtime(p: Parameters, title: str) -> str:
     for f in fields(Parameters):
         spec = KEYS[f.name]
         value = getattr(p, f.name)
-        if f.name in _UNSUPPORTED:
-            continue
         text = "none" if value is None else ("true" if value is True else "false" if value is False else value)
         note = spec.doc
         if spec.choices:
@@ -360,88 +291,3 @@ def format_runtime(p: Parameters, title: str) -> str:
             note += f" [{spec.low:g} to {spec.high:g}{(' ' + spec.unit) if spec.unit else ''}]"
         lines.append(f"{f.name} = {text}  # {note}")
     return "\n".join(lines) + "\n"
-
-
-#: scenarios of BRIEF §3 that this engine provides, as overrides of the defaults
-SCENARIOS: dict[str, tuple[str, dict]] = {
-    "default": ("cdem's default set-up: 10 x 5 units at 1000 m, frictional-cohesive mu 0.25, C0 5e9 N, "
-                "60-degree normal fault", {}),
-    "normal-fault": ("Fig. 7A: 30-degree normal fault, 10 x 5 units, half radii, first slip off (extension)",
-                     {"half_radii": True, "fault_dip": 30.0, "first_slip": False, "total_time": 8000.0,
-                      "equilibration_time": 1600.0, "display_interval": 25.0}),
-    "reverse-fault": ("Fig. 7: 50-degree reverse fault, 10 x 5 units, half radii, first slip on (contraction); the "
-                      "fault cuts the base at 0.7 of the width, so it would reach the surface mid-model; tall walls",
-                      {"half_radii": True, "boundary": "reverse-fault", "fault_dip": 50.0, "first_slip": True,
-                       "fault_position": 0.7, "tall_walls": True,
-                       "total_time": 8000.0, "equilibration_time": 1600.0, "display_interval": 25.0}),
-    "caldera": ("Fig. 7: caldera, the central base block down between two vertical faults, 10 x 5 units, half "
-                "radii, first slip off (extension)",
-                {"half_radii": True, "boundary": "caldera", "first_slip": False, "total_time": 8000.0,
-                 "equilibration_time": 1600.0, "display_interval": 25.0}),
-    "piston": ("piston: the central base block up between two vertical faults, 10 x 5 units, half radii, first "
-               "slip off (the cover over the piston is stretched)",
-               {"half_radii": True, "boundary": "piston", "first_slip": False, "total_time": 8000.0,
-                "equilibration_time": 1600.0, "display_interval": 25.0}),
-    "detachment": ("Fig. 7: detachment, the right wall moves in over a base without friction or cohesion, "
-                   "15 x 3 units, half radii, first slip on (contraction), tall walls",
-                   {"width": 15.0, "height": 3.0, "half_radii": True, "boundary": "detachment", "first_slip": True,
-                    "base_friction": 0.0, "base_cohesion": 0.0, "tall_walls": True, "total_time": 8000.0,
-                    "equilibration_time": 1600.0, "display_interval": 25.0}),
-    "repose-collapse": ("repose test: the right wall is removed after equilibration (paper: 6000 s)",
-                        {"boundary": "repose-collapse", "total_time": 6000.0, "equilibration_time": 1600.0,
-                         "display_interval": 200.0}),
-    "biaxial": ("Fig. 4A: biaxial test of the 10 x 5 sample, shortened along its length by both lateral walls, "
-                "5 MPa confining pressure on its top and base, to axial strain 0.2 (paper: 800 / 2220 s)",
-                {"boundary": "biaxial", "gravity": 0.0, "total_time": 2220.0, "equilibration_time": 800.0,
-                 "display_interval": 0.01, "confining_pressure": 5e6, "calculate_stress": True,
-                 "wall_friction": 0.0}),
-    "flexural-slip": ("50-degree reverse fault with flexural slip between layers, 10 x 5 units, half radii, first "
-                      "slip on",
-                      {"half_radii": True, "boundary": "reverse-fault", "fault_dip": 50.0, "flexural_slip": True,
-                       "first_slip": True, "fault_position": 0.7, "tall_walls": True, "total_time": 8000.0, "equilibration_time": 1600.0,
-                       "display_interval": 25.0}),
-    "weak-substrate": ("detachment over a weak, light lower half (friction and density reduced), 15 x 3 units, "
-                       "half radii",
-                       {"width": 15.0, "height": 3.0, "half_radii": True, "boundary": "detachment",
-                        "weak_interval": "lower", "weak_portion": 50.0, "weak_strength": 20.0, "weak_density": 80.0,
-                        "total_time": 8000.0, "equilibration_time": 1600.0, "display_interval": 25.0}),
-    "listric": ("listric normal fault (lowermost dip 30 degrees, 90 at the top), constant heave, 15 x 5 units",
-                {"width": 15.0, "height": 5.0, "listric": "constant-heave", "fault_dip": 30.0,
-                 "fault_position": 0.2, "friction": 0.3, "first_slip": False, "wall_friction": 0.0,
-                 "wall_cohesion": 0.0, "total_time": 10000.0, "equilibration_time": 1600.0,
-                 "display_interval": 100.0}),
-    "irregular-fault": ("irregular normal fault from a file of vertices (fault_file: x y in metres, top down), "
-                        "constant displacement, 15 x 5 units",
-                        {"width": 15.0, "height": 5.0, "listric": "constant-displacement", "fault_dip": 30.0,
-                         "fault_position": 0.2, "friction": 0.3, "first_slip": False, "wall_friction": 0.3,
-                         "total_time": 10000.0, "equilibration_time": 1600.0, "display_interval": 100.0}),
-    "growth-normal-fault": ("60-degree normal fault with syn-tectonic sedimentation, sea level static, first slip "
-                            "off", {"fault_dip": 60.0, "first_slip": False, "sedimentation": True,
-                                    "sea_level_rise": "static", "total_time": 8000.0, "equilibration_time": 1600.0,
-                                    "display_interval": 20.0}),
-    "growth-fold-thrust-belt": ("fold-and-thrust belt with sedimentation, low sea-level rise, 25 x 2.5 units, "
-                                "half radii, flexural slip",
-                                {"width": 25.0, "height": 2.5, "half_radii": True, "boundary": "detachment",
-                                 "flexural_slip": True, "tall_walls": True, "sedimentation": True, "sea_level_rise": "low",
-                                 "total_time": 22890.0, "equilibration_time": 1600.0, "display_interval": 25.0}),
-    "fold-thrust-belt": ("fold-and-thrust belt: 25 x 2.5 units with flexural slip shortened 30 % by the right wall "
-                         "over a detachment, tall walls (paper: 7.5 km shortening 21,290 s after equilibration)",
-                         {"width": 25.0, "height": 2.5, "half_radii": True, "boundary": "detachment",
-                          "flexural_slip": True, "first_slip": True, "tall_walls": True, "total_time": 22890.0,
-                          "equilibration_time": 1600.0, "display_interval": 100.0}),
-}
-
-
-#: the bundled example trace of the irregular-fault scenario
-EXAMPLE_FAULT_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "irregular_fault.txt")
-
-
-def scenario_parameters(name: str) -> Parameters:
-    if name not in SCENARIOS:
-        raise CdemInputError(f"unknown scenario {name!r}; this engine provides: {', '.join(SCENARIOS)}")
-    base = {k: spec.default for k, spec in KEYS.items()}
-    base.update(SCENARIOS[name][1])
-    if name == "irregular-fault":
-        base["fault_file"] = EXAMPLE_FAULT_FILE
-    _check_consistency(base)
-    return Parameters(**base)

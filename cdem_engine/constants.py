@@ -1,0 +1,67 @@
+"""Every constant derived from the runtime parameters (Table 1, Eq. 5 of Cardozo & Hardy 2023):
+
+- radii: 0.05, 0.075, 0.1, 0.125 units (halved with ``half_radii``) × ``unit_scaling`` metres;
+- masses per metre of thickness ``m = ρ π r²``;
+- ``Kn = Ks = 1.544871985e9 N/m``; with ``modify_constants_by_unit_scaling`` and a unit scaling
+  below 1000 m, ``Kn = Ks = R_avg · 19944125.80`` and damping ``ν = R_avg · 1091596.58 N·s/m``
+  (R_avg the average of the radii in use); otherwise ``ν = dt · 3.0e9``;
+- ``dt = 0.25 sqrt(min mass / Kn)``;
+- boundary velocity ``v = 25 m/s² × dt`` (BRIEF §3: it reproduces the paper's runtimes).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from cdem_engine.runtime import Parameters
+
+RADII_UNITS = (0.05, 0.075, 0.1, 0.125)
+#: Number fractions of the four radius classes (smallest first). Not given in the paper; these are
+#: the fractions of the one public cdem2D result (nfcd/structuralGeology data/FTB.txt, 42,409
+#: elements: 14,459 / 15,657 / 5,504 / 6,789), which also fix its density: 86.5 % of the box
+#: covered by nominal disk area. Equal fractions would give the paper's 2,121 elements in 10 x 5
+#: units only at 112 % coverage (docs/VALIDATION.md).
+RADIUS_FRACTIONS = (0.341, 0.369, 0.130, 0.160)
+KN_TABLE1 = 1.544871985e9  # N/m
+KN_PER_RADIUS = 19944125.80  # N/m per m of average radius (Eq. 5)
+DAMPING_PER_RADIUS = 1091596.58  # N s/m per m of average radius (Eq. 5)
+DAMPING_PER_DT = 3.0e9  # N s/m per s of time step (Table 1)
+BOUNDARY_ACCELERATION = 25.0  # m/s^2: v = 25 dt
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Everything derived from the parameters at initialisation (SI units)."""
+
+    radii_m: tuple[float, ...]
+    average_radius_m: float
+    max_radius_m: float
+    min_mass_kg: float
+    kn_n_per_m: float
+    ks_n_per_m: float
+    damping_ns_per_m: float
+    dt_s: float
+    steps_total: int
+    steps_equilibration: int
+    boundary_velocity_m_per_s: float
+    width_m: float
+    height_m: float
+    eq5_constants: bool
+
+
+def derive(p: Parameters) -> Derived:
+    """Derived constants (module docstring)."""
+    scale = p.unit_scaling * (0.5 if p.half_radii else 1.0)
+    radii = tuple(r * scale for r in RADII_UNITS)
+    r_avg = sum(radii) / len(radii)
+    min_mass = p.density * math.pi * radii[0] ** 2
+    eq5 = p.modify_constants_by_unit_scaling and p.unit_scaling < 1000.0
+    kn = r_avg * KN_PER_RADIUS if eq5 else KN_TABLE1
+    dt = 0.25 * math.sqrt(min_mass / kn)
+    damping = r_avg * DAMPING_PER_RADIUS if eq5 else dt * DAMPING_PER_DT
+    return Derived(radii_m=radii, average_radius_m=r_avg, max_radius_m=radii[-1], min_mass_kg=min_mass,
+                   kn_n_per_m=kn, ks_n_per_m=kn, damping_ns_per_m=damping, dt_s=dt,
+                   steps_total=int(round(p.total_time / dt)), steps_equilibration=int(round(p.equilibration_time / dt)),
+                   boundary_velocity_m_per_s=BOUNDARY_ACCELERATION * dt, width_m=p.width * p.unit_scaling,
+                   height_m=p.height * p.unit_scaling, eq5_constants=eq5)
