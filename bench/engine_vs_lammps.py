@@ -35,6 +35,7 @@ sys.path.insert(0, os.path.dirname(HERE))
 
 import cdem_post.shared.threads  # noqa: E402,F401
 from cdem_engine import kernels  # noqa: E402
+from cdem_engine.state import State  # noqa: E402
 
 PACKINGS = {"n10k": (20, 34.4), "n40k": (40, 68.8)}
 WORK = os.path.join(HERE, "_work")
@@ -96,29 +97,16 @@ def time_ours(disks: np.ndarray, steps: int, width: float) -> float:
     X = np.concatenate([x, wx])
     Y = np.concatenate([y, wy])
     R = np.concatenate([r, np.full(wx.size, rw)])
-    n = X.size
-    wall = np.zeros(n, bool)
-    wall[n_free:] = True
+    wall = np.r_[np.zeros(n_free, bool), np.ones(wx.size, bool)]
     mass = np.pi * R ** 2  # density/disc 1
-    inv_mass = np.where(wall, 0.0, 1.0 / mass)
-    active = np.ones(n, bool)
-    group = np.where(wall, 0, -1).astype(np.int32)
-    z = lambda: np.zeros(n)  # noqa: E731
-    elements = (X, Y, z(), z(), z(), z(), z(), z(), R, inv_mass, wall, active, group, np.ones(n, np.int64),
-                np.ones(n), np.ones(n),
-                X.copy(), Y.copy(), z(), z(), z())
-    K = 16
-    contacts = (np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8),
-                np.full((n, K), -1, np.int32), np.zeros(n, np.int32), np.zeros((n, K)), np.zeros((n, K), np.int8))
-    margin = 0.05
-    nb, nbn, xs, fl, nb2, nbn2, xs2, fl2 = contacts
-    most = kernels.build_neighbours(X, Y, R, active, wall, margin, nb2, nbn2, xs2, fl2, nb, nbn, xs, fl)
-    assert most <= K, most
-    nb[:], nbn[:], xs[:], fl[:] = nb2, nbn2, xs2, fl2
+    state = State(dict(x=X, y=Y, radius=R, wall=wall, layer=np.ones(X.size, np.int64),
+                       inv_mass=np.where(wall, 0.0, 1.0 / mass), group=np.where(wall, 0, -1)), K=16, margin=0.05)
+    state.rebuild()
     kn = 1.0e4
     material = (kn, 2.0 / 7.0 * kn, 0.5, 0.0, kernels.MODEL_FRICTIONAL, 0.01, True, False, kernels.LAW_NORMAL)
-    gmu, gc, gvx, gvy = np.array([0.5]), np.array([0.0]), np.zeros(1), np.zeros(1)
-    args = (elements, contacts, material, gmu, gc, gvx, gvy, 0.0005, 0.0, -10.0, 1e-4, margin, False)
+    walls = (np.array([0.5]), np.array([0.0]), np.zeros(1), np.zeros(1))  # friction, cohesion, velocity
+    args = (state.elements(), state.contacts(), state.spare(), material, walls, (0.0005, 0.0, -10.0, 1e-4),
+            state.margin, False)
     kernels.run_steps(10, False, *args)  # compile / warm
     t = time.perf_counter()
     done, over = kernels.run_steps(steps, False, *args)
@@ -138,7 +126,7 @@ def sample_run() -> tuple[float, float]:
         t = time.perf_counter()
         sim.run(progress=False)
         wall = time.perf_counter() - t
-        return wall, sim.x.size * sim.steps_run / wall
+        return wall, sim.state.n * sim.steps_run / wall
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 

@@ -27,7 +27,7 @@ from scipy.spatial import cKDTree
 from cdem_engine.constants import DAMPING_PER_RADIUS, KN_PER_RADIUS, RADIUS_FRACTIONS
 from cdem_post.shared.runfolder import atomic_write
 from cdem_post.errors import CdemInputError
-from cdem_post.shared.model import PREGROWTH_LAYERS
+from cdem_post.shared.model import PREGROWTH_LAYERS, weak_layers
 
 #: bump when the packing procedure changes, so cached assemblies of an older procedure are not reused
 PACKING_VERSION = 2
@@ -102,6 +102,7 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
     steps. Returns the settled (x, y).
     """
     from cdem_engine import kernels
+    from cdem_engine.state import State
 
     r = np.asarray(r, dtype=float)
     classes = np.unique(r)
@@ -115,43 +116,28 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
     wx = np.concatenate([bx, lx, np.full(lx.size, width_m + rw)])
     wy = np.concatenate([by, ly, ly])
     nf, n = x.size, x.size + wx.size
-    X, Y = np.concatenate([x, wx]), np.concatenate([y, wy])
     radius = np.concatenate([r, np.full(wx.size, rw)])
-    wall = np.zeros(n, np.bool_)
-    wall[nf:] = True
-    inv_mass = np.where(wall, 0.0, 1.0 / (density * np.pi * radius ** 2))
-    active = np.ones(n, np.bool_)
-    group = np.where(wall, 0, -1).astype(np.int32)
-    layer = np.zeros(n, np.int64)
-    ones = np.ones(n)
-    z = [np.zeros(n) for _ in range(9)]  # vx vy fx fy ex ey sxx syy sxy
-    margin = 0.2 * rw
+    wall = np.r_[np.zeros(nf, np.bool_), np.ones(wx.size, np.bool_)]
+    state = State(dict(x=np.concatenate([x, wx]), y=np.concatenate([y, wy]), radius=radius, wall=wall,
+                       layer=np.zeros(n, np.int64), group=np.where(wall, 0, -1),
+                       inv_mass=np.where(wall, 0.0, 1.0 / (density * np.pi * radius ** 2))), K=16, margin=0.2 * rw)
+    state.rebuild()
     material = (kn, kn, 0.0, 0.0, kernels.MODEL_FRICTIONAL, 0.0, False, False, kernels.LAW_ADDITIVE)
-    nothing = np.zeros(1)
+    walls = (np.zeros(1),) * 4  # friction, cohesion and velocity of the one (resting) wall group
+    motion = (damping, 0.0, -gravity, dt)
     rest = 1e-4 * rw if rest_speed is None else rest_speed
-    K, done, mid = 16, 0, False
+    done, mid = 0, False
     while done < max_steps:
-        if done == 0 or mid:  # (re)build the neighbour lists, larger when a rebuild overflowed
-            while True:
-                nb, nbn = np.full((n, K), -1, np.int32), np.zeros(n, np.int32)
-                xs, flags = np.zeros((n, K)), np.zeros((n, K), np.int8)
-                most = kernels.build_neighbours(X, Y, radius, active, wall, margin, nb, nbn, xs, flags,
-                                                nb.copy(), nbn.copy(), xs.copy(), flags.copy())
-                if most <= K:
-                    break
-                K = int(most) + 4
-            contacts = (nb, nbn, xs, flags, nb.copy(), nbn.copy(), xs.copy(), flags.copy())
-            elements = (X, Y, z[0], z[1], z[2], z[3], z[4], z[5], radius, inv_mass, wall, active, group, layer,
-                        ones, ones, X.copy(), Y.copy(), z[6], z[7], z[8])
-        k, most = kernels.run_steps(chunk - (done % chunk), mid, elements, contacts, material, nothing, nothing,
-                                    nothing, nothing, damping, 0.0, -gravity, dt, margin, False)
+        k, most = kernels.run_steps(chunk - (done % chunk), mid, state.elements(), state.contacts(), state.spare(),
+                                    material, walls, motion, state.margin, False)
         done += k
         mid = bool(most)
-        if mid:
-            K = int(most) + 4
-        elif done % chunk == 0 and np.max(np.hypot(z[0][:nf], z[1][:nf])) < rest:
+        if mid:  # a rebuild overflowed: wider lists, then finish the step
+            state.grow(int(most) + 4)
+            state.rebuild()
+        elif done % chunk == 0 and np.max(np.hypot(state.vx[:nf], state.vy[:nf])) < rest:
             break
-    return X[:nf].copy(), Y[:nf].copy()
+    return state.x[:nf].copy(), state.y[:nf].copy()
 
 
 def write_assembly(path, x, y, r, note: str) -> str:
@@ -215,6 +201,34 @@ def packed_assembly(width_m: float, height_m: float, radii_m, seed: int, assembl
 def layers_of(y: np.ndarray, height_m: float) -> np.ndarray:
     """Pre-growth layer numbers 1..24 of equal thickness, bottom to top."""
     return np.clip((y / (height_m / PREGROWTH_LAYERS)).astype(np.int64) + 1, 1, PREGROWTH_LAYERS)
+
+
+#: the layers whose friction ``layered_friction`` replaces (cdem's alternating packets of four)
+LAYERED_FRICTION_LAYERS = (5, 6, 7, 8, 13, 14, 15, 16, 21, 22, 23, 24)
+
+
+def stratigraphy(params, layer: np.ndarray, wall: np.ndarray, radius: np.ndarray) -> dict[str, np.ndarray]:
+    """The elements' material by layer (BRIEF §3): the weak interval (its friction, or for bonded
+    material its breaking strain, and its density as percentages), the layered friction, and the
+    masses per metre of thickness. Returns ``weak``, ``mu_scale``, ``strength_scale``, ``inv_mass``
+    (1/kg; 0 for walls)."""
+    p = params
+    n = layer.size
+    mu_scale = np.ones(n)
+    strength_scale = np.ones(n)
+    density = np.full(n, p.density)
+    weak = weak_layers(layer, p.weak_interval, p.weak_portion) & ~wall
+    if weak.any():
+        if p.material == "bonded":
+            strength_scale[weak] = p.weak_strength / 100.0
+        else:
+            mu_scale[weak] = p.weak_strength / 100.0
+        density[weak] *= p.weak_density / 100.0
+    if p.layered_friction is not None:
+        mu_scale[np.isin(layer, LAYERED_FRICTION_LAYERS) & ~wall] = p.layered_friction / p.friction
+    mass = density * np.pi * radius ** 2
+    return {"weak": weak, "mu_scale": mu_scale, "strength_scale": strength_scale,
+            "inv_mass": np.where(wall, 0.0, 1.0 / mass)}
 
 
 def wall_line(x0: float, y0: float, x1: float, y1: float, radius: float) -> tuple[np.ndarray, np.ndarray]:

@@ -6,6 +6,14 @@ everything at rest; deformation: the moving groups at the boundary speed v = 25 
 and interaction are apart: the contact law (friction, cohesion) of a group is set by the
 simulation from the runtime keys.
 
+Everything a boundary does beyond moving its walls is a hook of :class:`Boundary` that its class
+overrides, and the run calls for every boundary: how many steps an increment is
+(``steps_per_increment``), what the increments' displacement measures (``displacement``), the
+footwall it removes from the assembly (``footwall``), per-chunk wall velocities
+(``chunk_velocities``), external loads (``loads``), what happens at the end of equilibration
+(``end_of_equilibration``) and after each increment (``after_increment``), its summary keys and
+what a checkpoint keeps of it.
+
 Conventions: x to the right, y up, the base at y = 0, the assembly in 0..W × 0..H. A planar fault
 dips towards +x and cuts the base at ``fault_position × W``; its hanging wall is to the right.
 """
@@ -13,6 +21,7 @@ dips towards +x and cuts the base at ``fault_position × W``; its hanging wall i
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,17 +45,23 @@ class WallGroup:
 class Boundary:
     """Base: a box with base, left and right walls, none moving."""
 
-    p: Parameters
-    d: Derived
+    params: Parameters
+    derived: Derived
     groups: list[WallGroup] = field(default_factory=list)
 
     #: groups removed (made absent) at the end of equilibration
     removed_after_equilibration: tuple[str, ...] = ()
+    #: every increment has the element stress (the boundary's own record needs it)
+    records_stress = False
+    #: needs the chunks of steps kept short (per-chunk velocities or loads)
+    updates_between_chunks = False
+    #: syn-tectonic sedimentation makes sense with it (a moving boundary in a geological model)
+    allows_sedimentation = True
 
     def __post_init__(self):
-        W, H = self.d.width_m, self.d.height_m
-        self.rw = self.d.radii_m[0]
-        self.top = (2 * H if self.p.tall_walls else H) + 2 * self.d.max_radius_m
+        W, H = self.derived.width_m, self.derived.height_m
+        self.rw = self.derived.radii_m[0]
+        self.top = (2 * H if self.params.tall_walls else H) + 2 * self.derived.max_radius_m
         self.build(W, H)
 
     # -- geometry helpers --------------------------------------------------------------------
@@ -65,18 +80,76 @@ class Boundary:
         self.side("left", -self.rw)
         self.side("right", W + self.rw)
 
-    # -- motion ------------------------------------------------------------------------------
-    def direction_sign(self, deform_fraction: float) -> float:
-        """+1 for the forward motion, -1 after an inversion."""
-        inv = self.p.inversion_at
-        return -1.0 if inv is not None and deform_fraction >= inv else 1.0
+    @property
+    def group_names(self) -> list[str]:
+        return [g.name for g in self.groups]
 
+    def wall_elements(self):
+        """x, y (m) and group number of every wall element, group after group."""
+        return (np.concatenate([g.x for g in self.groups]), np.concatenate([g.y for g in self.groups]),
+                np.concatenate([np.full(g.x.size, k, np.int32) for k, g in enumerate(self.groups)]))
+
+    def footwall(self, x, y, r) -> np.ndarray:
+        """Which elements of the packed assembly the model leaves out (a sculpted fault's footwall)."""
+        return np.zeros(np.shape(x), bool)
+
+    # -- motion ------------------------------------------------------------------------------
     def displacement_rate(self) -> float:
         """Net boundary displacement per second of deformation (m/s), for the increment header."""
-        return self.d.boundary_velocity_m_per_s
+        return self.derived.boundary_velocity_m_per_s
 
-    def moving(self) -> bool:
-        return any(g.velocity != (0.0, 0.0) for g in self.groups)
+    def steps_per_increment(self) -> float:
+        """Steps between increments (before rounding): a display interval of net boundary displacement."""
+        return self.params.display_interval / (self.displacement_rate() * self.derived.dt_s)
+
+    def displacement(self, deform: int, inversion_deform: int | None) -> float:
+        """What an increment's header reports after ``deform`` steps of motion: the net boundary
+        displacement (m), back along the path after the inversion step."""
+        if deform <= 0:
+            return 0.0
+        rate_dt = self.displacement_rate() * self.derived.dt_s
+        if inversion_deform is not None and deform > inversion_deform:
+            return rate_dt * (inversion_deform - (deform - inversion_deform))
+        return rate_dt * deform
+
+    def velocities(self, moving: bool, reversed_: bool):
+        """Each group's velocity (m/s): at rest unless ``moving``; reversed after the inversion."""
+        n = len(self.groups)
+        vx, vy = np.zeros(n), np.zeros(n)
+        if not moving:
+            return vx, vy
+        sign = -1.0 if reversed_ else 1.0
+        for k, g in enumerate(self.groups):
+            vx[k], vy[k] = sign * g.velocity[0], sign * g.velocity[1]
+        return vx, vy
+
+    def chunk_velocities(self, vx, vy, state, net_displacement_end_m: float, dt_chunk: float) -> None:
+        """Set the velocities of groups that follow a path over the next chunk (``dt_chunk`` s)."""
+
+    def loads(self):
+        """External loads: callables ``(state, step, free) -> vertical forces (N/m)``."""
+        return ()
+
+    # -- events ------------------------------------------------------------------------------
+    def end_of_equilibration(self, state) -> None:
+        """The groups in ``removed_after_equilibration`` are removed (rows kept, absent)."""
+        for name in self.removed_after_equilibration:
+            state.remove(state.group == self.group_names.index(name))
+
+    def after_increment(self, folder: str, number: int, step: int, state, displacement: float) -> None:
+        """Called after increment ``number`` is written (a boundary's own record)."""
+
+    def summary(self, total_displacement: float) -> dict:
+        """The boundary's values for model_parameters.txt (keys the run's summary holds)."""
+        return {"boundary_displacement_total_m": total_displacement, "axial_strain_total": None,
+                "loading_axis": None}
+
+    def saved(self) -> dict:
+        """What a checkpoint keeps of the boundary (numbers set during the run)."""
+        return {}
+
+    def restore(self, saved) -> None:
+        """Take back what :meth:`saved` gave."""
 
 
 class PlanarFault(Boundary):
@@ -88,13 +161,13 @@ class PlanarFault(Boundary):
     """
 
     def build(self, W, H):
-        v = self.d.boundary_velocity_m_per_s
-        dip = math.radians(self.p.fault_dip)
-        xf = self.p.fault_position * W
-        normal = self.p.boundary == "normal-fault"
+        v = self.derived.boundary_velocity_m_per_s
+        dip = math.radians(self.params.fault_dip)
+        xf = self.params.fault_position * W
+        normal = self.params.boundary == "normal-fault"
         down_dip = (v * math.cos(dip), -v * math.sin(dip))
         motion = down_dip if normal else (-down_dip[0], -down_dip[1])
-        total = v * max(self.p.total_time - self.p.equilibration_time, 0.0) + 2 * self.d.max_radius_m
+        total = v * max(self.params.total_time - self.params.equilibration_time, 0.0) + 2 * self.derived.max_radius_m
         self.base("base_footwall", -self.rw, xf)
         self.base("base_hanging_wall", xf, W + self.rw, motion)
         self.side("left", -self.rw)
@@ -108,12 +181,12 @@ class CentralBlock(Boundary):
     """Caldera (central base block down) or piston (up) between two vertical faults."""
 
     def build(self, W, H):
-        v = self.d.boundary_velocity_m_per_s
-        half = 0.5 * self.p.caldera_width * W
+        v = self.derived.boundary_velocity_m_per_s
+        half = 0.5 * self.params.caldera_width * W
         x1, x2 = 0.5 * W - half, 0.5 * W + half
-        caldera = self.p.boundary == "caldera"
+        caldera = self.params.boundary == "caldera"
         motion = (0.0, -v if caldera else v)
-        total = v * max(self.p.total_time - self.p.equilibration_time, 0.0) + 2 * self.d.max_radius_m
+        total = v * max(self.params.total_time - self.params.equilibration_time, 0.0) + 2 * self.derived.max_radius_m
         self.base("base_left", -self.rw, x1)
         self.base("base_block", x1, x2, motion)
         self.base("base_right", x2, W + self.rw)
@@ -134,12 +207,12 @@ class Detachment(Boundary):
     """
 
     def build(self, W, H):
-        v = self.d.boundary_velocity_m_per_s
-        both = self.p.moving_walls == "both"
+        v = self.derived.boundary_velocity_m_per_s
+        both = self.params.moving_walls == "both"
         self.base("base", -self.rw - W, 2 * W + self.rw)  # long enough for the walls to travel over
         foot = -self.rw
-        self.side("left", -self.rw, (v, 0.0) if self.p.moving_walls in ("left", "both") else (0.0, 0.0), bottom=foot)
-        self.side("right", W + self.rw, (-v, 0.0) if self.p.moving_walls in ("right", "both") else (0.0, 0.0),
+        self.side("left", -self.rw, (v, 0.0) if self.params.moving_walls in ("left", "both") else (0.0, 0.0), bottom=foot)
+        self.side("right", W + self.rw, (-v, 0.0) if self.params.moving_walls in ("right", "both") else (0.0, 0.0),
                   bottom=foot)
         self._rate = 2 * v if both else v
 
@@ -148,17 +221,23 @@ class Detachment(Boundary):
 
 
 class ReposeCollapse(Boundary):
-    """After equilibration one or both lateral walls are removed; nothing moves."""
+    """After equilibration one or both lateral walls are removed; nothing moves (an increment every
+    display interval of model time, in seconds)."""
+
+    allows_sedimentation = False
 
     def build(self, W, H):
         self.base("base", -self.rw - W, 2 * W + self.rw)  # room for the pile to spread
         self.side("left", -self.rw)
         self.side("right", W + self.rw)
         self.removed_after_equilibration = {"left": ("left",), "right": ("right",),
-                                            "both": ("left", "right")}[self.p.removed_walls]
+                                            "both": ("left", "right")}[self.params.removed_walls]
 
     def displacement_rate(self) -> float:
         return 0.0
+
+    def steps_per_increment(self) -> float:
+        return self.params.display_interval / self.derived.dt_s
 
 
 class Biaxial(Boundary):
@@ -172,24 +251,92 @@ class Biaxial(Boundary):
     edge (:func:`cdem_post.shared.geometry.edge_load`), ramped from 0 at mid-equilibration to full at its
     end. No gravity. docs/VALIDATION.md has the evidence for this loading against the squat one
     (shortening across the height between rows of wall elements).
+
+    The increments' displacement is the axial strain; the display interval is in axial strain too.
+    After each increment a row of biaxial.csv records the sample's stress, the confining pressure
+    and the sample's size.
     """
 
     axis = "x"
+    records_stress = True
+    updates_between_chunks = True
+    allows_sedimentation = False
 
     def build(self, W, H):
-        v = self.d.boundary_velocity_m_per_s
+        v = self.derived.boundary_velocity_m_per_s
         bottom, top = -0.5 * H, 1.5 * H
         self.side("left", -self.rw, (v, 0.0), bottom=bottom, top=top)
         self.side("right", W + self.rw, (-v, 0.0), bottom=bottom, top=top)
+        self.sample_length0 = W  # the walls' distance at the end of equilibration, from then on
 
     def displacement_rate(self) -> float:
-        return 2 * self.d.boundary_velocity_m_per_s
+        return 2 * self.derived.boundary_velocity_m_per_s
+
+    def steps_per_increment(self) -> float:
+        return self.params.display_interval * self.derived.width_m / (self.displacement_rate() * self.derived.dt_s)
+
+    def displacement(self, deform: int, inversion_deform: int | None) -> float:
+        """The axial strain: shortening / the sample's length at the end of equilibration."""
+        if deform <= 0:
+            return 0.0
+        return self.displacement_rate() * self.derived.dt_s * deform / self.sample_length0
 
     def pressure(self, time_s: float) -> float:
         """Confining pressure (Pa) at model time ``time_s``."""
-        teq = self.p.equilibration_time
+        teq = self.params.equilibration_time
         ramp = 0.0 if time_s <= 0.5 * teq else min((time_s - 0.5 * teq) / (0.5 * teq), 1.0)
-        return self.p.confining_pressure * ramp
+        return self.params.confining_pressure * ramp
+
+    def loads(self):
+        return (self.confining_load,)
+
+    def confining_load(self, state, step: int, free) -> np.ndarray:
+        """Vertical forces (N/m) of the confining pressure on the free top and base: exactly P per
+        metre of each edge (:func:`cdem_post.shared.geometry.edge_load`), pointing inwards."""
+        pressure = self.pressure(step * self.derived.dt_s)
+        return (edge_load(state.x, state.y, state.radius, free, pressure, "top")
+                + edge_load(state.x, state.y, state.radius, free, pressure, "bottom"))
+
+    def sample_length(self, state) -> float:
+        """Distance between the faces of the left and right walls (the sample's length), m."""
+        left = state.group == self.group_names.index("left")
+        right = state.group == self.group_names.index("right")
+        return float(state.x[right].mean() - state.x[left].mean() - 2 * self.rw)
+
+    def end_of_equilibration(self, state) -> None:
+        super().end_of_equilibration(state)
+        self.sample_length0 = self.sample_length(state)
+
+    def after_increment(self, folder, number, step, state, displacement) -> None:
+        """One row of biaxial.csv: the sample's stress over its bulk area (σ1 = the axial load over the
+        cross-section), the applied confining pressure and the sample's size (SI units)."""
+        from cdem_post.shared import runfolder
+        from cdem_post.shared.stress import average_stress
+
+        path = os.path.join(folder, runfolder.BIAXIAL_TABLE)
+        time_s = step * self.derived.dt_s
+        avg = average_stress(state.x, state.y, state.radius, state.sxx, state.syy, state.sxy, state.free, "bulk")
+        length = self.sample_length(state)
+        height = avg["area_m2"] / avg["length_m"]
+        axial, lateral = avg["sxx_pa"], avg["syy_pa"]
+        row = (f"{number},{step},{time_s:.6f},{displacement:.8f},{length:.6f},{height:.6f},"
+               f"{self.pressure(time_s):.6e},{avg['sxx_pa']:.6e},{avg['syy_pa']:.6e},{avg['sxy_pa']:.6e},"
+               f"{axial:.6e},{lateral:.6e},{axial * height:.6e},{axial - lateral:.6e}\n")
+        header = ("increment,step,time_s,axial_strain,sample_length_m,sample_height_m,confining_pressure_pa,sxx_pa,"
+                  "syy_pa,sxy_pa,axial_stress_pa,lateral_stress_pa,axial_load_n_per_m,differential_stress_pa\n")
+        old = open(path).read() if os.path.exists(path) and number > 0 else header
+        keep = [line for line in old.splitlines(True) if line == header or int(line.split(",")[0]) < number]
+        runfolder.atomic_write(path, "".join(keep) + row)
+
+    def summary(self, total_displacement: float) -> dict:
+        return {"boundary_displacement_total_m": None, "axial_strain_total": total_displacement,
+                "loading_axis": self.axis}
+
+    def saved(self) -> dict:
+        return {"sample_length0": self.sample_length0}
+
+    def restore(self, saved) -> None:
+        self.sample_length0 = float(saved["sample_length0"])
 
 
 BOUNDARY_CLASSES = {"normal-fault": PlanarFault, "reverse-fault": PlanarFault, "caldera": CentralBlock,
@@ -201,20 +348,6 @@ def make_boundary(p: Parameters, d: Derived) -> Boundary:
     if p.listric != "none":
         return NonPlanarFault(p, d)
     return BOUNDARY_CLASSES[p.boundary](p, d)
-
-
-def confining_forces(x, y, radius, free, pressure_pa: float):
-    """Vertical forces (N/m) of the confining pressure on the free top and base of a biaxial sample.
-
-    Exactly P per metre of each edge (:func:`cdem_post.shared.geometry.edge_load`), pointing inwards.
-    """
-    return edge_load(x, y, radius, free, pressure_pa, "top") + edge_load(x, y, radius, free, pressure_pa, "bottom")
-
-
-def overburden_forces(x, y, radius, mask, pressure_pa: float):
-    """Downward forces (N/m) of an overburden pressure on the top surface: exactly P per metre of the
-    surface's horizontal length (:func:`cdem_post.shared.geometry.edge_load`)."""
-    return edge_load(x, y, radius, mask, pressure_pa, "top")
 
 
 # -- non-planar faults ------------------------------------------------------------------------
@@ -321,10 +454,12 @@ class NonPlanarFault(Boundary):
     and the right wall move with the lowermost segment, ``v (cos δ, −sin δ)``.
     """
 
+    updates_between_chunks = True
+
     def build(self, W, H):
-        p = self.p
-        v = self.d.boundary_velocity_m_per_s
-        travel = v * max(p.total_time - p.equilibration_time, 0.0) + 4 * self.d.max_radius_m
+        p = self.params
+        v = self.derived.boundary_velocity_m_per_s
+        travel = v * max(p.total_time - p.equilibration_time, 0.0) + 4 * self.derived.max_radius_m
         if p.fault_file is not None:
             x, y = read_fault_file(p.fault_file, W, H)
         else:
@@ -359,21 +494,21 @@ class NonPlanarFault(Boundary):
             motion = (v * np.cos(low), -v * np.sin(low))
             self.base("base", x[-1], W + self.rw, motion)
             self.side("right", W + self.rw, motion)
-        self._v = v
-
     def footwall(self, x, y, r) -> np.ndarray:
         """Free elements to remove: left of the trace, or touching its wall elements."""
         left = x < self.trace.x_at_height(np.clip(y, 0.0, self.trace.y[0]))
         near = self.trace.distance(x, y) < r + self.rw
         return left | near
 
-    def chunk_velocities(self, vx, vy, x, y, rows_of_group, net_displacement_end_m: float, dt_chunk: float) -> None:
+    def chunk_velocities(self, vx, vy, state, net_displacement_end_m: float, dt_chunk: float) -> None:
         """Constant displacement: the velocity of each fault element that brings it to its place on the
         sheet (arc length s0 + net displacement) at the end of the chunk."""
         if self.heave or dt_chunk <= 0:
             return
         ks = np.asarray(self.fault_groups)
+        rows_of_group = np.zeros(len(self.groups), np.int64)
+        rows_of_group[state.group[state.wall]] = np.flatnonzero(state.wall)  # single-element groups: their row
         tx, ty = self.sheet.at(np.clip(self.fault_s0 + net_displacement_end_m, 0.0, self.sheet.length))
         rows = rows_of_group[ks]
-        vx[ks] = (tx - x[rows]) / dt_chunk
-        vy[ks] = (ty - y[rows]) / dt_chunk
+        vx[ks] = (tx - state.x[rows]) / dt_chunk
+        vy[ks] = (ty - state.y[rows]) / dt_chunk

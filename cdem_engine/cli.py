@@ -100,8 +100,8 @@ def cmd_run(args) -> int:
               file=sys.stderr)
         print(os.path.abspath(args.out))
         return 0
-    rate = sim.x.size * (sim.steps_run - sim.start_step) / max(sim.wall_time_s, 1e-9)
-    print(f"{sim.number + 1} increments, {sim.steps_run} steps, {sim.x.size} elements; {sim.wall_time_s:.1f} s of "
+    rate = sim.state.n * (sim.steps_run - sim.start_step) / max(sim.wall_time_s, 1e-9)
+    print(f"{sim.number + 1} increments, {sim.steps_run} steps, {sim.state.n} elements; {sim.wall_time_s:.1f} s of "
           f"wall time ({rate / 1e6:.2f} M element-steps/s)", file=sys.stderr)
     print(os.path.abspath(args.out))
     return 0

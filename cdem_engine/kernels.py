@@ -1,11 +1,13 @@
 """numba kernels of the engine: neighbours, contact forces, integration. No I/O, no classes.
 
-Data layout (struct of arrays, SI units, per metre of thickness):
+Data layout (struct of arrays, SI units, per metre of thickness), passed in the numba structrefs
+of :mod:`cdem_engine.state` (``e`` the elements, ``c`` the contacts; their fields are declared there):
 
 - elements: ``x, y, vx, vy`` (m, m/s), ``radius`` (m), ``inv_mass`` (1/kg; 0 for walls and
   absent elements), ``wall`` (bool), ``active`` (bool: takes part in contacts), ``group``
   (int32, a wall's motion group; -1 for free elements), ``mu_scale``/``strength_scale`` (per
-  element multipliers of friction / cohesion or breaking strain, 1 by default);
+  element multipliers of friction / cohesion or breaking strain, 1 by default), ``fx_ext, fy_ext``
+  (external forces, N/m);
 - contacts: a Verlet list ``nb`` (n, K) int32 (-1 pads) with counts ``nbn``, per slot the tangential
   spring displacement ``xs`` (m) and ``flags`` (bit 0: cohesion intact, bit 1: bond intact). The
   elements are cut into *Newton blocks* of consecutive indices (``newton_block_size``: 8 blocks,
@@ -40,13 +42,8 @@ kick; damping uses the half-step velocity; in ``run_steps`` a step's closing hal
 next step's opening kick and drift are one pass). Walls move with their prescribed velocities.
 Elements do not rotate (translational degrees of freedom only, as in the brief's force sum).
 
-Speed: each pair inside a Newton block is computed once (half the law's work; a pair's force on j
-is exactly the negation of the force j would compute, so only the order of j's sum differs from a
-full list). The contact kernel takes each element's row in two passes. The first, with no branch
-that depends on the pair, finds the engaged pairs (a settled bed lists ~5 pairs per element of
-which ~3 touch, in no order a branch predictor can learn: a mispredicted "touching?" branch cost
-more than the whole first pass) and resets the lost ones by bit masks; the second applies the law
-to the engaged pairs only, in slot order, so a row's sum is the one the plain loop over it makes.
+Why the loops look as they do (pairs computed once per Newton block, unsigned indices, the
+branch-free first pass, the fused kicks) is told in docs/benchmarks.md, with the measurements.
 """
 
 from __future__ import annotations
@@ -67,7 +64,7 @@ LAW_NORMAL = 1
 LAW_LITERAL = 2
 LAW_TENSILE_BOND = 3
 LAW_TENSILE_NORMAL = 4
-_BLOCKS = 64
+_THREAD_BLOCKS = 64  # the parallel loops' share-out: chunks of consecutive elements
 _NEWTON_BLOCKS = 8  # at least; doubled while each block would still hold >= _NEWTON_MIN_SIZE elements
 _NEWTON_MIN_SIZE = 4096
 
@@ -113,13 +110,17 @@ def listed_twice(nb, nbn, wall) -> bool:
 
 
 @njit(cache=True, parallel=True)
-def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old_nb, old_nbn, old_xs, old_flags):
-    """Rebuild the Verlet list: pairs with d < ri + rj + margin, in the rows the module docstring says.
+def build_neighbours(e, margin, new, old):
+    """Rebuild the Verlet list into ``new``: pairs with d < ri + rj + margin, in the rows the module
+    docstring says.
 
-    History (xs, flags) of pairs that were listed before, in either element's row, is carried
-    over (the two slots of a pair hold the same values). Returns the largest neighbour count
-    found (> K means the arrays were too small: nothing beyond K was stored).
+    History (xs, flags) of pairs listed in ``old``, in either element's row, is carried over (the
+    two slots of a pair hold the same values). Returns the largest neighbour count found (> K means
+    the arrays were too small: nothing beyond K was stored).
     """
+    x, y, radius, active, wall = e.x, e.y, e.radius, e.active, e.wall
+    nb, nbn, xs, flags = new.nb, new.nbn, new.xs, new.flags
+    old_nb, old_nbn, old_xs, old_flags = old.nb, old.nbn, old.xs, old.flags
     n = x.shape[0]
     K = nb.shape[1]
     x0, y0, x1, y1, _ = masked_bounds(x, y, active)
@@ -134,10 +135,10 @@ def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old
     nx = max(int((x1 - x0) / cell) + 1, 1)
     ny = max(int((y1 - y0) / cell) + 1, 1)
     start, order = cell_list(x, y, active, x0, y0, cell, nx, ny)
-    most = np.zeros(_BLOCKS, np.int64)
-    size = (n + _BLOCKS - 1) // _BLOCKS
+    most = np.zeros(_THREAD_BLOCKS, np.int64)
+    size = (n + _THREAD_BLOCKS - 1) // _THREAD_BLOCKS
     own = newton_block_size(n)
-    for b in prange(_BLOCKS):
+    for b in prange(_THREAD_BLOCKS):
         for i in range(b * size, min((b + 1) * size, n)):
             nbn[i] = 0
             if not active[i] or wall[i]:
@@ -184,18 +185,24 @@ def build_neighbours(x, y, radius, active, wall, margin, nb, nbn, xs, flags, old
 
 
 @njit(cache=True, parallel=True)
-def contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, strength_scale, nb, nbn, xs, flags,
-                   material, group_mu, group_c, dt, fx, fy, sxx, syy, sxy, want_stress):
-    """Contact forces on every active non-wall element (and its average stress when asked).
+def contact_forces(e, c, material, walls, dt, want_stress):
+    """Contact forces (``e.fx, e.fy``) on every active non-wall element of ``e`` over the list ``c``
+    (and its average stress ``e.sxx, e.syy, e.sxy`` when asked).
 
     ``material`` = (kn, ks, mu, c0, model, r0, first_slip, flexural_slip, law): spring constants
     (N/m), the element–element friction coefficient and cohesion (N), the model code, breaking
     strain r0, flexural slip (contacts between elements of different layers carry no tangential
     force) and the cohesion law (module docstring).
-    Element–wall contacts take the friction and cohesion of the wall's group (``group_mu``,
-    ``group_c``). Stress (Pa, compression positive): ``σ = −(1/πr²) Σ f ⊗ l`` with l = r n.
+    Element–wall contacts take the friction and cohesion of the wall's group (``walls`` = (group_mu,
+    group_c, group_vx, group_vy)). Stress (Pa, compression positive): ``σ = −(1/πr²) Σ f ⊗ l``
+    with l = r n.
     """
     kn, ks, mu_ee, c_ee, model, r0, first_slip, flexural, law = material
+    group_mu, group_c = walls[0], walls[1]
+    x, y, vx, vy, radius, active, wall = e.x, e.y, e.vx, e.vy, e.radius, e.active, e.wall
+    group, layer, mu_scale, strength_scale = e.group, e.layer, e.mu_scale, e.strength_scale
+    fx, fy, sxx, syy, sxy = e.fx, e.fy, e.sxx, e.syy, e.sxy
+    nb, nbn, xs, flags = c.nb, c.nbn, c.xs, c.flags
     n = x.shape[0]
     K = nb.shape[1]
     tensile_law = model != MODEL_BONDED and law >= LAW_TENSILE_BOND
@@ -343,20 +350,23 @@ def contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, s
 
 
 @njit(cache=True, parallel=True)
-def kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
-               damping, gx, gy, dt, kicks, drift, x_ref, y_ref):
+def kick_drift(e, walls, motion, kicks, drift):
     """``kicks`` half kicks (v += a dt/2, each) and, if ``drift``, the drift (x += v dt) of every element.
 
-    ``a = f/m + g − ν v / m`` with ``f`` the contact force plus the external force (ex, ey).
-    Two kicks are the closing half kick of one step and the opening one of the next (the force
-    does not change between them): one pass over the elements instead of two, the same arithmetic.
-    Walls take their group's velocity. Returns the largest squared displacement since
-    (x_ref, y_ref), for the Verlet-skin rebuild test.
+    ``a = f/m + g − ν v / m`` with ``f`` the contact force plus the external force (fx_ext, fy_ext),
+    ``motion`` = (damping ν, gx, gy, dt). Two kicks are the closing half kick of one step and the
+    opening one of the next (the force does not change between them): one pass over the elements
+    instead of two, the same arithmetic. Walls take their group's velocity (``walls[2], walls[3]``).
+    Returns the largest squared displacement since (x_ref, y_ref), for the Verlet-skin rebuild test.
     """
+    damping, gx, gy, dt = motion
+    group_vx, group_vy = walls[2], walls[3]
+    x, y, vx, vy, fx, fy, fx_ext, fy_ext = e.x, e.y, e.vx, e.vy, e.fx, e.fy, e.fx_ext, e.fy_ext
+    inv_mass, wall, active, group, x_ref, y_ref = e.inv_mass, e.wall, e.active, e.group, e.x_ref, e.y_ref
     n = x.shape[0]
-    size = (n + _BLOCKS - 1) // _BLOCKS
-    most = np.zeros(_BLOCKS)
-    for b in prange(_BLOCKS):
+    size = (n + _THREAD_BLOCKS - 1) // _THREAD_BLOCKS
+    most = np.zeros(_THREAD_BLOCKS)
+    for b in prange(_THREAD_BLOCKS):
         # unsigned bounds: array accesses with i need no negative-index fix-up
         for i in range(np.uint64(b * size), np.uint64(min((b + 1) * size, n))):
             if not active[i]:
@@ -368,8 +378,8 @@ def kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, g
             else:
                 im = inv_mass[i]
                 h = 0.5 * dt
-                ax = (fx[i] + ex[i]) * im + gx
-                ay = (fy[i] + ey[i]) * im + gy
+                ax = (fx[i] + fx_ext[i]) * im + gx
+                ay = (fy[i] + fy_ext[i]) * im + gy
                 shrink = 1.0 + h * damping * im
                 ux = vx[i]
                 uy = vy[i]
@@ -389,38 +399,33 @@ def kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, g
 
 
 @njit(cache=True)
-def run_steps(nsteps, start_mid_step, elements, contacts, material, group_mu, group_c, group_vx, group_vy,
-              damping, gx, gy, dt, margin, stress_at_end):
+def run_steps(nsteps, start_mid_step, e, c, spare, material, walls, motion, margin, stress_at_end):
     """Advance ``nsteps`` velocity-Verlet steps; returns (steps completed, largest neighbour count).
 
-    A neighbour count above K means a rebuild overflowed: the step is left after its drift and
-    rebuild attempt, and the caller grows K, rebuilds and calls again with ``start_mid_step``.
+    ``c`` is the contact list, ``spare`` the arrays a rebuild writes into; ``walls`` = (group_mu,
+    group_c, group_vx, group_vy), ``motion`` = (damping, gx, gy, dt); the stress is computed in the
+    last step when ``stress_at_end``. A neighbour count above K means a rebuild overflowed: the step
+    is left after its drift and rebuild attempt, and the caller grows K, rebuilds and calls again
+    with ``start_mid_step``.
     """
-    (x, y, vx, vy, fx, fy, ex, ey, radius, inv_mass, wall, active, group, layer, mu_scale, strength_scale,
-     x_ref, y_ref, sxx, syy, sxy) = elements
-    nb, nbn, xs, flags, nb2, nbn2, xs2, flags2 = contacts
-    K = nb.shape[1]
+    K = c.nb.shape[1]
+    dt = motion[3]
     limit = (0.5 * margin) ** 2
     for step in range(nsteps):
         if not (start_mid_step and step == 0):
             # the closing half kick of the step before (if any) with this step's opening kick and drift
-            moved = kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
-                               damping, gx, gy, dt, 1 if step == 0 else 2, True, x_ref, y_ref)
+            moved = kick_drift(e, walls, motion, 1 if step == 0 else 2, True)
             if moved > limit:
-                most = build_neighbours(x, y, radius, active, wall, margin, nb2, nbn2, xs2, flags2,
-                                        nb, nbn, xs, flags)
+                most = build_neighbours(e, margin, spare, c)
                 if most > K:
                     return step, most
-                nb[:] = nb2
-                nbn[:] = nbn2
-                xs[:] = xs2
-                flags[:] = flags2
-                x_ref[:] = x
-                y_ref[:] = y
-        contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, strength_scale, nb, nbn, xs,
-                       flags, material, group_mu, group_c, dt, fx, fy, sxx, syy, sxy,
-                       stress_at_end and step == nsteps - 1)
+                c.nb[:] = spare.nb
+                c.nbn[:] = spare.nbn
+                c.xs[:] = spare.xs
+                c.flags[:] = spare.flags
+                e.x_ref[:] = e.x
+                e.y_ref[:] = e.y
+        contact_forces(e, c, material, walls, dt, stress_at_end and step == nsteps - 1)
     if nsteps > 0:
-        kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, group_vx, group_vy, group,
-                   damping, gx, gy, dt, 1, False, x_ref, y_ref)
+        kick_drift(e, walls, motion, 1, False)
     return nsteps, 0

@@ -176,7 +176,7 @@ def run_one(base: str | None, settings: tuple[str, ...], folder: str, threads: i
         sim = Simulation(params, folder)
         sim.run(resume=resume, progress=False)
         return {"status": "done", "wall_time_s": time.perf_counter() - t, "increments": sim.number + 1,
-                "final_displacement": sim.displacement_at(sim.step), "elements": int(sim.x.size),
+                "final_displacement": sim.displacement_at(sim.step), "elements": int(sim.state.n),
                 "resumed": resume, "error": ""}
     except Exception as exc:  # recorded in sweep.csv; the other runs go on
         os.makedirs(folder, exist_ok=True)

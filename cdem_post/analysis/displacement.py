@@ -107,14 +107,18 @@ def paired_displacements(run: Run, current: int, reference: int, include_walls: 
     x0, y0, ux, uy = (np.empty(n) for _ in range(4))  # numpy's large allocations get huge pages
     valid = np.empty(n, np.bool_)
     use = np.empty(n, np.bool_)
-    _paired(cur.x, cur.y, cur.radius, cur.arrays[3], ref.x, ref.y, ref.radius, include_walls,
+    _paired((cur.x, cur.y, cur.radius, cur.arrays[3]), (ref.x, ref.y, ref.radius), include_walls,
             x0, y0, ux, uy, valid, use)
     return cur, ref, x0, y0, ux, uy, valid, use
 
 
 @njit(cache=True, parallel=True)
-def _paired(cx, cy, cr, clayer, rx, ry, rr, include_walls, x0, y0, ux, uy, valid, use):
-    """The outputs of :func:`paired_displacements`, written in place."""
+def _paired(current, reference, include_walls, x0, y0, ux, uy, valid, use):
+    """The outputs of :func:`paired_displacements`, written in place; ``current`` = (x, y, radius,
+    layer), ``reference`` = (x, y, radius). (Inputs only in the tuples: numba loses the writes of a
+    prange loop to arrays unpacked from a tuple argument.)"""
+    cx, cy, cr, clayer = current
+    rx, ry, rr = reference
     n = cx.shape[0]
     m = min(rx.shape[0], n)
     for i in prange(n):

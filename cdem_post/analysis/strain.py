@@ -67,8 +67,14 @@ _NQ = len(QUANTITIES)
 #: what the light kernel computes (the quantities of a picture: γmax, the dilatation) and the fit's
 #: own figures that decide whether it is well conditioned
 LIGHT = ("gamma_max", "dilatation", "jacobian", "condition_number", "neighbours")
-#: candidates a cell's 3 x 3 block may hold to be copied into the kernel's local buffer
-_BLOCK = 128
+#: the rows of the kernel's output (the first 18 of QUANTITIES; neighbours go to their own array,
+#: the condition number is the last row), and of the light kernel's
+(_DUDX, _DUDY, _DVDX, _DVDY, _EXX, _EXY, _EYY, _E1, _E2, _S1, _S2, _S1_ANGLE, _S2_ANGLE, _DILATATION, _GAMMA_MAX,
+ _GAMMA_INPLANE, _ROTATION, _JACOBIAN) = range(18)
+assert QUANTITIES[_JACOBIAN] == "jacobian" and QUANTITIES[_S1_ANGLE] == "s1_angle_deg"
+_LIGHT_GAMMA_MAX, _LIGHT_DILATATION, _LIGHT_JACOBIAN = range(3)
+#: candidates a cell's 3 x 3 block may hold to be gathered into the kernel's local buffer
+_GATHER_MAX = 128
 
 
 @njit(cache=True, inline="always")
@@ -124,41 +130,42 @@ def _gamma_max(s1, s2):
 @njit(cache=True, inline="always", fastmath=_FAST)
 def _finite_strain(a, b, c, d, eulerian, out, i, rot_x):
     """Write the strain quantities of gradient [[a, b], [c, d]] into out[:18, i], the two angles as
-    the arguments of their arctangents (out[11], out[12]: the axes; out[16], rot_x[i]: the rotation),
-    which :func:`_angles` turns into degrees after the kernel."""
+    the arguments of their arctangents (the axes: 2 exy, exx − eyy in the rows of the s1 and s2
+    angles; the rotation: f21 − f12 in its row and f11 + f22 in rot_x[i]), which :func:`_angles`
+    turns into degrees after the kernel."""
     exx, exy, eyy, l1, l2, s1, s2 = _principal(a, b, c, d, eulerian)
     f11, f12, f21, f22 = _deformation(a, b, c, d, eulerian)
     gmax, ginplane = _gamma_max(s1, s2)
-    out[0, i] = a
-    out[1, i] = b
-    out[2, i] = c
-    out[3, i] = d
-    out[4, i] = exx
-    out[5, i] = exy
-    out[6, i] = eyy
-    out[7, i] = l1
-    out[8, i] = l2
-    out[9, i] = s1
-    out[10, i] = s2
-    out[11, i] = 2.0 * exy
-    out[12, i] = exx - eyy
-    out[13, i] = (1.0 + s1) * (1.0 + s2) - 1.0
-    out[14, i] = gmax
-    out[15, i] = ginplane
-    out[16, i] = f21 - f12
+    out[_DUDX, i] = a
+    out[_DUDY, i] = b
+    out[_DVDX, i] = c
+    out[_DVDY, i] = d
+    out[_EXX, i] = exx
+    out[_EXY, i] = exy
+    out[_EYY, i] = eyy
+    out[_E1, i] = l1
+    out[_E2, i] = l2
+    out[_S1, i] = s1
+    out[_S2, i] = s2
+    out[_S1_ANGLE, i] = 2.0 * exy
+    out[_S2_ANGLE, i] = exx - eyy
+    out[_DILATATION, i] = (1.0 + s1) * (1.0 + s2) - 1.0
+    out[_GAMMA_MAX, i] = gmax
+    out[_GAMMA_INPLANE, i] = ginplane
+    out[_ROTATION, i] = f21 - f12
     rot_x[i] = f11 + f22
-    out[17, i] = f11 * f22 - f12 * f21
+    out[_JACOBIAN, i] = f11 * f22 - f12 * f21
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
 def _shear_and_dilatation(a, b, c, d, eulerian, out, i):
-    """Write γmax, the dilatation and det F of gradient [[a, b], [c, d]] into out[0:3, i] (the same
-    arithmetic as :func:`_finite_strain`, so the same numbers)."""
+    """Write γmax, the dilatation and det F of gradient [[a, b], [c, d]] into the light output's rows
+    (the same arithmetic as :func:`_finite_strain`, so the same numbers)."""
     _, _, _, _, _, s1, s2 = _principal(a, b, c, d, eulerian)
     f11, f12, f21, f22 = _deformation(a, b, c, d, eulerian)
-    out[0, i] = _gamma_max(s1, s2)[0]
-    out[1, i] = (1.0 + s1) * (1.0 + s2) - 1.0
-    out[2, i] = f11 * f22 - f12 * f21
+    out[_LIGHT_GAMMA_MAX, i] = _gamma_max(s1, s2)[0]
+    out[_LIGHT_DILATATION, i] = (1.0 + s1) * (1.0 + s2) - 1.0
+    out[_LIGHT_JACOBIAN, i] = f11 * f22 - f12 * f21
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
@@ -207,7 +214,7 @@ def _strain_kernel(points, cells, min_count, eulerian, light, out, count, sorted
     Elements are visited cell by cell (in parallel over rows of cells) with cell-sorted copies of
     the arrays (``sorted_``, (4, len(order)) scratch); the candidates of a cell's 3 x 3 block are
     gathered once into a small buffer that its elements scan without a branch (a crowded block of
-    more than ``_BLOCK`` is scanned in place).
+    more than ``_GATHER_MAX`` is scanned in place).
     Sums are taken relative to the element itself so that large coordinates and uniform
     translations cost no precision. Each element writes only its own output column; every entry
     of ``out`` is written exactly once. (The caller allocates the arrays with numpy, whose large
@@ -238,10 +245,10 @@ def _strain_kernel(points, cells, min_count, eulerian, light, out, count, sorted
     for cy in prange(ny):
         # the candidates of a cell (its 3 x 3 block) are copied once into a small contiguous buffer
         # shared by the cell's elements; the loop over it has no branch and vectorises
-        lx = np.empty(_BLOCK)
-        ly = np.empty(_BLOCK)
-        lu = np.empty(_BLOCK)
-        lv = np.empty(_BLOCK)
+        lx = np.empty(_GATHER_MAX)
+        ly = np.empty(_GATHER_MAX)
+        lu = np.empty(_GATHER_MAX)
+        lv = np.empty(_GATHER_MAX)
         for cx in range(nx):
             cell = cy * nx + cx
             if start[cell] == start[cell + 1]:
@@ -251,7 +258,7 @@ def _strain_kernel(points, cells, min_count, eulerian, light, out, count, sorted
             m = 0
             for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 m += start[gy * nx + gx1 + 1] - start[gy * nx + gx0]
-            direct = m > _BLOCK
+            direct = m > _GATHER_MAX
             if not direct:
                 m = 0
                 for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
@@ -318,19 +325,19 @@ def _angles(out, rot_x):
 
     numpy's arctan2 runs in SIMD (about 8 times a numba loop of libm's on 2 threads here) and
     agrees with libm's to 1 ulp; elements left NaN by the kernel stay NaN."""
-    with np.errstate(invalid="ignore"):  # rot_x is not written for unfitted elements (out[16] NaN)
-        np.arctan2(out[11], out[12], out=out[11])
-        np.arctan2(out[16], rot_x, out=out[16])
+    with np.errstate(invalid="ignore"):  # rot_x is not written for unfitted elements (their rotation NaN)
+        np.arctan2(out[_S1_ANGLE], out[_S2_ANGLE], out=out[_S1_ANGLE])
+        np.arctan2(out[_ROTATION], rot_x, out=out[_ROTATION])
     _angles_in_degrees(out)
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
 def _angles_in_degrees(out):
     for i in prange(out.shape[1]):
-        a1 = _axis_deg(np.degrees(0.5 * out[11, i]))
-        out[11, i] = a1
-        out[12, i] = _axis_deg(a1 + 90.0)
-        out[16, i] = np.degrees(out[16, i])
+        a1 = _axis_deg(np.degrees(0.5 * out[_S1_ANGLE, i]))
+        out[_S1_ANGLE, i] = a1
+        out[_S2_ANGLE, i] = _axis_deg(a1 + 90.0)
+        out[_ROTATION, i] = np.degrees(out[_ROTATION, i])
 
 
 def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",

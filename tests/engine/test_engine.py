@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy as copy_module
 import filecmp
 import json
 import math
@@ -18,6 +19,7 @@ from cdem_engine.constants import KN_TABLE1, derive
 from cdem_engine.runtime import read_runtime
 from cdem_engine.scenarios import scenario_parameters
 from cdem_engine.simulation import Simulation
+from cdem_engine.state import State
 from cdem_post.cli import main as post_main
 from cdem_post.errors import CdemInputError
 
@@ -108,14 +110,14 @@ def test_damping_decays_a_free_element_exactly():
     n = 1
     x, y = np.zeros(n), np.zeros(n)
     vx, vy = np.array([1.0]), np.zeros(n)
-    z = np.zeros(n)
     m, nu, dt = 2.0e6, 1.0e6, 0.01
-    inv = np.array([1.0 / m])
+    state = State(dict(x=x, y=y, vx=vx, vy=vy, radius=np.ones(n), inv_mass=np.array([1.0 / m]), layer=np.ones(n)),
+                  K=1, margin=0.0)
+    e, walls, motion = state.elements(), (np.zeros(1),) * 4, (nu, 0.0, 0.0, dt)
     for _ in range(1000):
-        kernels.kick_drift(x, y, vx, vy, z, z, z, z, inv, np.zeros(n, bool), np.ones(n, bool), np.zeros(1),
-                           np.zeros(1), np.full(n, -1, np.int32), nu, 0.0, 0.0, dt, 1, True, x.copy(), y.copy())
-        kernels.kick_drift(x, y, vx, vy, z, z, z, z, inv, np.zeros(n, bool), np.ones(n, bool), np.zeros(1),
-                           np.zeros(1), np.full(n, -1, np.int32), nu, 0.0, 0.0, dt, 1, False, x.copy(), y.copy())
+        kernels.kick_drift(e, walls, motion, 1, True)
+        kernels.kick_drift(e, walls, motion, 1, False)
+    vx = state.vx
     # each half kick divides v by (1 + nu dt / 2m): stable for any step, and within 1 % of exp(-nu t / m)
     assert vx[0] == pytest.approx((1 + nu * dt / (2 * m)) ** -2000, rel=1e-12)
     assert vx[0] == pytest.approx(math.exp(-nu * 10.0 / m), rel=1e-2)
@@ -125,13 +127,13 @@ def test_kinetic_energy_decays_in_a_packed_box(tmp_path):
     sim = Simulation(tiny("gravity=0"), tmp_path / "ke")
     sim.initialise()
     rng = np.random.default_rng(0)
-    free = ~sim.wall
-    sim.vx[free] = rng.normal(0, 1.0, free.sum())
-    sim.vy[free] = rng.normal(0, 1.0, free.sum())
-    mass = 1 / sim.inv_mass[free]
+    free = ~sim.state.wall
+    sim.state.vx[free] = rng.normal(0, 1.0, free.sum())
+    sim.state.vy[free] = rng.normal(0, 1.0, free.sum())
+    mass = 1 / sim.state.inv_mass[free]
 
     def ke():
-        return 0.5 * np.sum(mass * (sim.vx[free] ** 2 + sim.vy[free] ** 2))
+        return 0.5 * np.sum(mass * (sim.state.vx[free] ** 2 + sim.state.vy[free] ** 2))
 
     energies = [ke()]
     for _ in range(6):
@@ -146,12 +148,12 @@ def test_settled_layer_stress_grows_like_rho_g_depth(tmp_path):
                             "display_interval=1", "calculate_stress=true", "cohesion=0", "friction=0.3"])
     sim = Simulation(p, tmp_path / "settle")
     sim.initialise()
-    sim.advance(sim.d.steps_equilibration, stress_at_end=True)
-    free = ~sim.wall
-    top = np.percentile(sim.y[free] + sim.radius[free], 99)
-    depth = top - sim.y[free]
+    sim.advance(sim.derived.steps_equilibration, stress_at_end=True)
+    free = ~sim.state.wall
+    top = np.percentile(sim.state.y[free] + sim.state.radius[free], 99)
+    depth = top - sim.state.y[free]
     deep = depth > 40  # below the loose top layers
-    slope = np.polyfit(depth[deep], sim.syy[free][deep], 1)[0]
+    slope = np.polyfit(depth[deep], sim.state.syy[free][deep], 1)[0]
     assert slope == pytest.approx(p.density * p.gravity, rel=0.25)
 
 
@@ -176,7 +178,7 @@ def test_run_folder_contents(normal_fault_run):
     assert first[:3] == ["#", "increment", "3"] and int(first[-1]) == len(run[3])
     for k in range(2, len(run)):
         assert run[k].displacement == pytest.approx((k - 1) * 2.0, rel=2e-3)  # display interval 2 m
-        assert run[k].step == sim.d.steps_equilibration + (k - 1) * sim.steps_per_increment
+        assert run[k].step == sim.derived.steps_equilibration + (k - 1) * sim.steps_per_increment
     assert (run[-1].layer[run[-1].is_wall] == 0).all() and set(run[-1].layer[~run[-1].is_wall]) <= set(range(1, 25))
 
 
@@ -184,15 +186,15 @@ def test_walls_move_exactly_by_the_velocity_rule(normal_fault_run):
     sim, folder = normal_fault_run
     run = cdem_post.open(folder, use_store=False)
     k = sim.group_names.index("base_hanging_wall")
-    rows = np.flatnonzero(sim.group == k)
-    v = sim.d.boundary_velocity_m_per_s
-    dip = math.radians(sim.p.fault_dip)
-    steps = sim.steps_run - sim.d.steps_equilibration
+    rows = np.flatnonzero(sim.state.group == k)
+    v = sim.derived.boundary_velocity_m_per_s
+    dip = math.radians(sim.params.fault_dip)
+    steps = sim.steps_run - sim.derived.steps_equilibration
     ux = run[-1].x[rows] - run[1].x[rows]
     uy = run[-1].y[rows] - run[1].y[rows]
-    np.testing.assert_allclose(ux, v * sim.d.dt_s * steps * math.cos(dip), atol=2e-6)
-    np.testing.assert_allclose(uy, -v * sim.d.dt_s * steps * math.sin(dip), atol=2e-6)
-    foot = np.flatnonzero(sim.group == sim.group_names.index("base_footwall"))
+    np.testing.assert_allclose(ux, v * sim.derived.dt_s * steps * math.cos(dip), atol=2e-6)
+    np.testing.assert_allclose(uy, -v * sim.derived.dt_s * steps * math.sin(dip), atol=2e-6)
+    foot = np.flatnonzero(sim.state.group == sim.group_names.index("base_footwall"))
     np.testing.assert_array_equal(run[-1].x[foot], run[0].x[foot])
 
 
@@ -228,34 +230,28 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path):
     sim = Simulation(tiny(), tmp_path / "vv")
     sim.initialise()
     rng = np.random.default_rng(1)
-    free = ~sim.wall
-    sim.vx[free] = rng.normal(0, 0.05, free.sum())
-    sim.vy[free] = rng.normal(0, 0.05, free.sum())
+    free = ~sim.state.wall
+    sim.state.vx[free] = rng.normal(0, 0.05, free.sum())
+    sim.state.vy[free] = rng.normal(0, 0.05, free.sum())
     sim._forces_now()
-    d = sim.d
+    d = sim.derived
     gvx, gvy = sim.group_velocities(rest=True)
-    margin = 100.0 * sim.margin  # a skin wide enough that no rebuild falls inside the steps
-    copies = [[a.copy() for a in sim._elements()], [a.copy() for a in sim._contacts()]]
-    x0 = sim.x.copy()
-    done, most = kernels.run_steps(7, False, tuple(copies[0]), tuple(copies[1]), sim._material(), sim.group_mu,
-                                   sim.group_c, gvx, gvy, d.damping_ns_per_m, 0.0, -sim.p.gravity, d.dt_s, margin,
-                                   False)
+    walls = (sim.group_mu, sim.group_c, gvx, gvy)
+    motion = (d.damping_ns_per_m, 0.0, -sim.params.gravity, d.dt_s)
+    margin = 100.0 * sim.state.margin  # a skin wide enough that no rebuild falls inside the steps
+    copy = copy_module.deepcopy(sim.state)
+    x0 = sim.state.x.copy()
+    done, most = kernels.run_steps(7, False, copy.elements(), copy.contacts(), copy.spare(), sim._material(), walls,
+                                   motion, margin, False)
     assert (done, most) == (7, 0)
-    (x, y, vx, vy, fx, fy, ex, ey, radius, inv_mass, wall, active, group, layer, mu_scale, strength_scale,
-     x_ref, y_ref, sxx, syy, sxy) = sim._elements()
-    nb, nbn, xs, flags = sim._contacts()[:4]
+    e, c = sim.state.elements(), sim.state.contacts()
     for _ in range(7):
-        kernels.kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, gvx, gvy, group,
-                           d.damping_ns_per_m, 0.0, -sim.p.gravity, d.dt_s, 1, True, x_ref, y_ref)
-        kernels.contact_forces(x, y, vx, vy, radius, active, wall, group, layer, mu_scale, strength_scale, nb, nbn,
-                               xs, flags, sim._material(), sim.group_mu, sim.group_c, d.dt_s, fx, fy, sxx, syy, sxy,
-                               False)
-        kernels.kick_drift(x, y, vx, vy, fx, fy, ex, ey, inv_mass, wall, active, gvx, gvy, group,
-                           d.damping_ns_per_m, 0.0, -sim.p.gravity, d.dt_s, 1, False, x_ref, y_ref)
-    for got, want in zip(copies[0][:6], (x, y, vx, vy, fx, fy)):
-        assert got.tobytes() == want.tobytes()
-    assert copies[1][2].tobytes() == xs.tobytes() and copies[1][3].tobytes() == flags.tobytes()
-    assert np.abs(x - x0).max() > 0.0 and np.abs(fx).max() > 0.0  # the elements moved and touch
+        kernels.kick_drift(e, walls, motion, 1, True)
+        kernels.contact_forces(e, c, sim._material(), walls, d.dt_s, False)
+        kernels.kick_drift(e, walls, motion, 1, False)
+    for name in ("x", "y", "vx", "vy", "fx", "fy", "xs", "flags"):
+        assert getattr(copy, name).tobytes() == getattr(sim.state, name).tobytes(), name
+    assert np.abs(sim.state.x - x0).max() > 0.0 and np.abs(sim.state.fx).max() > 0.0  # the elements moved and touch
 
 
 def test_same_result_for_one_and_two_threads(tmp_path):
@@ -280,7 +276,7 @@ def test_repose_walls_are_removed_after_equilibration(tmp_path):
     sim = Simulation(tiny("boundary=repose-collapse", "removed_walls=both", "display_interval=10"), tmp_path / "rep")
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / "rep", use_store=False)
-    left = np.flatnonzero(sim.group == sim.group_names.index("left"))
+    left = np.flatnonzero(sim.state.group == sim.group_names.index("left"))
     assert (run[0].radius[left] > 0).all() and (run[-1].radius[left] == 0).all()
     assert not run[-1].present[left].any()
     assert all(inc.displacement == 0.0 for inc in run)
@@ -313,18 +309,18 @@ def test_biaxial_edges_carry_exactly_the_confining_pressure(tmp_path):
     sim = Simulation(tiny("boundary=biaxial", "gravity=0", "display_interval=0.02", "confining_pressure=3e6",
                           "wall_friction=0"), tmp_path / "bx")
     sim.initialise()
-    sim.update_external(sim.d.steps_equilibration)  # the ramp is complete at the end of equilibration
-    free = ~sim.wall & sim.active
-    length = (sim.x + sim.radius)[free].max() - (sim.x - sim.radius)[free].min()
-    assert sim.ey[sim.ey > 0].sum() == pytest.approx(3e6 * length, rel=1e-12)  # the base, pushed up
-    assert -sim.ey[sim.ey < 0].sum() == pytest.approx(3e6 * length, rel=1e-12)  # the top, pushed down
-    assert (sim.ex == 0).all() and (sim.ey[sim.wall] == 0).all()
-    sim.update_external(int(0.5 * sim.d.steps_equilibration))  # mid-equilibration: the ramp starts
-    assert (sim.ey == 0).all()
+    sim.apply_operations(sim.derived.steps_equilibration)  # the ramp is complete at the end of equilibration
+    free = ~sim.state.wall & sim.state.active
+    length = (sim.state.x + sim.state.radius)[free].max() - (sim.state.x - sim.state.radius)[free].min()
+    assert sim.state.fy_ext[sim.state.fy_ext > 0].sum() == pytest.approx(3e6 * length, rel=1e-12)  # the base, pushed up
+    assert -sim.state.fy_ext[sim.state.fy_ext < 0].sum() == pytest.approx(3e6 * length, rel=1e-12)  # the top, pushed down
+    assert (sim.state.fx_ext == 0).all() and (sim.state.fy_ext[sim.state.wall] == 0).all()
+    sim.apply_operations(int(0.5 * sim.derived.steps_equilibration))  # mid-equilibration: the ramp starts
+    assert (sim.state.fy_ext == 0).all()
     # the lateral walls are the loading platens: they move inwards at v each
-    sim.step = sim.d.steps_equilibration
+    sim.step = sim.derived.steps_equilibration
     gvx, gvy = sim.group_velocities()
-    v = sim.d.boundary_velocity_m_per_s
+    v = sim.derived.boundary_velocity_m_per_s
     assert gvx[sim.group_names.index("left")] == v and gvx[sim.group_names.index("right")] == -v
     assert (gvy == 0).all()
 
@@ -338,7 +334,7 @@ def test_summary_only(tmp_path, capsys):
 
 
 def _group_shift(sim, run, name):
-    rows = np.flatnonzero(sim.group == sim.group_names.index(name))
+    rows = np.flatnonzero(sim.state.group == sim.group_names.index(name))
     return run[-1].x[rows] - run[1].x[rows], run[-1].y[rows] - run[1].y[rows]
 
 
@@ -347,7 +343,7 @@ def test_caldera_and_piston_move_the_central_block(tmp_path, boundary, sign):
     sim = Simulation(tiny(f"boundary={boundary}"), tmp_path / boundary)
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / boundary, use_store=False)
-    travel = sim.d.boundary_velocity_m_per_s * sim.d.dt_s * (sim.steps_run - sim.d.steps_equilibration)
+    travel = sim.derived.boundary_velocity_m_per_s * sim.derived.dt_s * (sim.steps_run - sim.derived.steps_equilibration)
     ux, uy = _group_shift(sim, run, "base_block")
     np.testing.assert_allclose(ux, 0.0, atol=1e-9)
     np.testing.assert_allclose(uy, sign * travel, atol=2e-6)
@@ -361,7 +357,7 @@ def test_detachment_walls_move_in(tmp_path, walls, rate):
     sim = Simulation(tiny("boundary=detachment", f"moving_walls={walls}", "base_friction=0"), tmp_path / walls)
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / walls, use_store=False)
-    travel = sim.d.boundary_velocity_m_per_s * sim.d.dt_s * (sim.steps_run - sim.d.steps_equilibration)
+    travel = sim.derived.boundary_velocity_m_per_s * sim.derived.dt_s * (sim.steps_run - sim.derived.steps_equilibration)
     np.testing.assert_allclose(_group_shift(sim, run, "right")[0], -travel, atol=2e-6)
     np.testing.assert_allclose(_group_shift(sim, run, "left")[0], travel if walls == "both" else 0.0, atol=2e-6)
     assert run[-1].displacement == pytest.approx(rate * travel, rel=1e-6)
@@ -395,14 +391,14 @@ def test_inversion_reverses_the_fault(tmp_path):
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / "inv", use_store=False)
     # forward for half of the deformation steps, then back by the same amount: net displacement ~0
-    rows = np.flatnonzero(sim.group == sim.group_names.index("base_hanging_wall"))
+    rows = np.flatnonzero(sim.state.group == sim.group_names.index("base_hanging_wall"))
     disp = [inc.displacement for inc in run]
     peak = int(np.argmax(disp))
     assert 0 < peak < len(run) - 1 and disp[-1] < disp[peak]
     ux = run[-1].x[rows] - run[1].x[rows]
-    forward = sim.inversion_step - sim.d.steps_equilibration
+    forward = sim.inversion_step - sim.derived.steps_equilibration
     back = sim.steps_run - sim.inversion_step
-    v_dt = sim.d.boundary_velocity_m_per_s * sim.d.dt_s
+    v_dt = sim.derived.boundary_velocity_m_per_s * sim.derived.dt_s
     np.testing.assert_allclose(ux, v_dt * (forward - back) * math.cos(math.radians(60)), atol=2e-6)
 
 
@@ -438,9 +434,9 @@ def test_first_and_later_runs_of_a_setup_start_from_the_same_assembly(tmp_path, 
     first.initialise()  # packs and caches
     again = Simulation(tiny("seed=77"), tmp_path / "b")
     again.initialise()  # reads the cache
-    np.testing.assert_array_equal(first.x, again.x)
-    np.testing.assert_array_equal(first.y, again.y)
-    np.testing.assert_array_equal(first.radius, again.radius)
+    np.testing.assert_array_equal(first.state.x, again.state.x)
+    np.testing.assert_array_equal(first.state.y, again.state.y)
+    np.testing.assert_array_equal(first.state.radius, again.state.radius)
 
 
 def test_stop_request_then_resume_finishes_like_an_uninterrupted_run(tmp_path, capsys):
@@ -478,13 +474,13 @@ def test_stop_request_then_resume_finishes_like_an_uninterrupted_run(tmp_path, c
 def test_an_element_that_falls_out_of_the_model_is_removed(tmp_path):
     sim = Simulation(tiny("boundary=repose-collapse", "removed_walls=both", "display_interval=5"), tmp_path / "out")
     sim.initialise()
-    k = int(np.flatnonzero(~sim.wall)[0])
-    sim.x[k] = sim.x[~sim.wall].max() + 3 * sim.d.width_m  # beyond the end of the base: nothing under it
-    sim.y[k] = sim.y[sim.wall].min() - sim.d.height_m + 1.0  # falling (damped: ~1 m/s), a metre above the limit
-    sim._rebuild()
+    k = int(np.flatnonzero(~sim.state.wall)[0])
+    sim.state.x[k] = sim.state.x[~sim.state.wall].max() + 3 * sim.derived.width_m  # beyond the end of the base: nothing under it
+    sim.state.y[k] = sim.state.y[sim.state.wall].min() - sim.derived.height_m + 1.0  # falling (damped: ~1 m/s), a metre above the limit
+    sim.state.rebuild()
     sim._loop(False, None)
-    assert not sim.active[k] and sim.radius[k] == 0.0
-    assert (sim.active & ~sim.wall).sum() == sim.n_free - 1  # only that one
+    assert not sim.state.active[k] and sim.state.radius[k] == 0.0
+    assert (sim.state.active & ~sim.state.wall).sum() == sim.n_free - 1  # only that one
     run = cdem_post.open(tmp_path / "out", use_store=False)
     assert not run[-1].present[k]
-    assert sim.y[k] > sim.y[sim.wall].min() - 2 * sim.d.height_m  # it did not fall for ever
+    assert sim.state.y[k] > sim.state.y[sim.state.wall].min() - 2 * sim.derived.height_m  # it did not fall for ever

@@ -7,7 +7,6 @@ bench/paper_validation.py; its results are in docs/VALIDATION.md.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 import cdem_post
 from cdem_engine.assembly import packed_assembly

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from cdem_engine import kernels
+from cdem_engine.state import KERNEL_ELEMENTS, Contacts, Elements
 
 KN = 1.0e9
 KS = 0.8e9
@@ -27,10 +28,16 @@ def pair(x2=1.9, y2=0.0, r=1.0, wall2=False, model=kernels.MODEL_FRICTIONAL, mu=
     return s
 
 
+def elements(s):
+    """The kernels' element arrays from a dict of them (the ones it lacks zero)."""
+    n = s["x"].size
+    return Elements(*(s[name] if name in s else np.zeros(n) for name in KERNEL_ELEMENTS))
+
+
 def forces(s, dt=0.0, stress=False):
-    kernels.contact_forces(s["x"], s["y"], s["vx"], s["vy"], s["radius"], s["active"], s["wall"], s["group"],
-                           s["layer"], s["mu_scale"], s["strength_scale"], s["nb"], s["nbn"], s["xs"], s["flags"], s["material"],
-                           s["group_mu"], s["group_c"], dt, s["fx"], s["fy"], s["sxx"], s["syy"], s["sxy"], stress)
+    walls = (s["group_mu"], s["group_c"], np.zeros(1), np.zeros(1))
+    kernels.contact_forces(elements(s), Contacts(s["nb"], s["nbn"], s["xs"], s["flags"]), s["material"], walls, dt,
+                           stress)
     return s["fx"].copy(), s["fy"].copy()
 
 
@@ -247,7 +254,8 @@ def empty_lists(n, K=16):
 
 def built(x, y, r, wall, K=16):
     c = empty_lists(x.size, K)
-    assert kernels.build_neighbours(x, y, r, np.ones(x.size, bool), wall, 0.05, *c, *empty_lists(x.size, K)) <= K
+    e = elements(dict(x=x, y=y, radius=r, active=np.ones(x.size, bool), wall=wall))
+    assert kernels.build_neighbours(e, 0.05, Contacts(*c), Contacts(*empty_lists(x.size, K))) <= K
     return c
 
 
@@ -321,7 +329,8 @@ def test_history_follows_its_pair_when_the_newton_blocks_move():
     grow = lambda a, v: np.concatenate([a, np.full((1,) + a.shape[1:], v, a.dtype)])  # noqa: E731
     old = (grow(nb, -1), grow(nbn, 0), grow(xs, 0.0), grow(flags, 0))
     new = empty_lists(n + 1, K)
-    kernels.build_neighbours(x2, y2, r2, np.ones(n + 1, bool), wall2, 0.05, *new, *old)
+    e = elements(dict(x=x2, y=y2, radius=r2, active=np.ones(n + 1, bool), wall=wall2))
+    kernels.build_neighbours(e, 0.05, Contacts(*new), Contacts(*old))
     assert kernels.newton_block_size(n + 1) != kernels.newton_block_size(n)
     nb2, nbn2, xs2, flags2 = new
     rows2 = np.repeat(np.arange(n + 1), nbn2)

@@ -31,22 +31,22 @@ def test_wall_follows_the_trace_and_the_footwall_is_gone(tmp_path, kin):
     sim.initialise()
     b = sim.boundary
     assert isinstance(b, NonPlanarFault)
-    fault = np.isin(sim.group, [k for k, n in enumerate(sim.group_names) if n.startswith("fault")]) & sim.wall
-    on = (sim.y[fault] >= 0) & (sim.y[fault] <= sim.d.height_m)
-    np.testing.assert_allclose(b.trace.distance(sim.x[fault][on], sim.y[fault][on]), 0.0, atol=1e-6)
-    free = ~sim.wall
-    trace_x = b.trace.x_at_height(np.clip(sim.y[free], 0, sim.d.height_m))
-    assert (sim.x[free] > trace_x).all()  # nothing left in the footwall
-    assert (b.trace.distance(sim.x[free], sim.y[free]) >= sim.radius[free] + b.rw - 1e-9).all()
+    fault = np.isin(sim.state.group, [k for k, n in enumerate(sim.group_names) if n.startswith("fault")]) & sim.state.wall
+    on = (sim.state.y[fault] >= 0) & (sim.state.y[fault] <= sim.derived.height_m)
+    np.testing.assert_allclose(b.trace.distance(sim.state.x[fault][on], sim.state.y[fault][on]), 0.0, atol=1e-6)
+    free = ~sim.state.wall
+    trace_x = b.trace.x_at_height(np.clip(sim.state.y[free], 0, sim.derived.height_m))
+    assert (sim.state.x[free] > trace_x).all()  # nothing left in the footwall
+    assert (b.trace.distance(sim.state.x[free], sim.state.y[free]) >= sim.state.radius[free] + b.rw - 1e-9).all()
 
 
 def test_constant_heave_kinematics(tmp_path):
     sim = Simulation(read_runtime(None, TINY + ["listric=constant-heave"]), tmp_path / "h")
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / "h", use_store=False)
-    heave = sim.d.boundary_velocity_m_per_s * sim.d.dt_s * (sim.steps_run - sim.d.steps_equilibration)
-    fault = np.flatnonzero(sim.group == sim.group_names.index("fault"))
-    base = np.flatnonzero(sim.group == sim.group_names.index("base"))
+    heave = sim.derived.boundary_velocity_m_per_s * sim.derived.dt_s * (sim.steps_run - sim.derived.steps_equilibration)
+    fault = np.flatnonzero(sim.state.group == sim.group_names.index("fault"))
+    base = np.flatnonzero(sim.state.group == sim.group_names.index("base"))
     np.testing.assert_allclose(run[-1].x[fault] - run[1].x[fault], -heave, atol=2e-6)
     np.testing.assert_allclose(run[-1].y[fault] - run[1].y[fault], 0.0, atol=1e-9)
     drop = heave * math.tan(sim.boundary.lowermost_dip)
@@ -60,11 +60,11 @@ def test_constant_displacement_kinematics(tmp_path):
     run = cdem_post.open(tmp_path / "d", use_store=False)
     b = sim.boundary
     D = run[-1].displacement
-    rows = np.array([np.flatnonzero(sim.group == k)[0] for k in b.fault_groups])
+    rows = np.array([np.flatnonzero(sim.state.group == k)[0] for k in b.fault_groups])
     tx, ty = b.sheet.at(np.clip(b.fault_s0 + D, 0, b.sheet.length))
     np.testing.assert_allclose(run[-1].x[rows], tx, atol=1e-3)  # slid along the trace by D
     np.testing.assert_allclose(run[-1].y[rows], ty, atol=1e-3)
-    base = np.flatnonzero(sim.group == sim.group_names.index("base"))
+    base = np.flatnonzero(sim.state.group == sim.group_names.index("base"))
     low = b.lowermost_dip
     np.testing.assert_allclose(run[-1].x[base] - run[1].x[base], D * math.cos(low), atol=2e-6)
     np.testing.assert_allclose(run[-1].y[base] - run[1].y[base], -D * math.sin(low), atol=2e-6)
@@ -75,9 +75,9 @@ def test_inverted_listric_fault_returns(tmp_path):
                      tmp_path / "i")
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / "i", use_store=False)
-    fault = np.flatnonzero(sim.group == sim.group_names.index("fault"))
-    v_dt = sim.d.boundary_velocity_m_per_s * sim.d.dt_s
-    net = v_dt * ((sim.inversion_step - sim.d.steps_equilibration) - (sim.steps_run - sim.inversion_step))
+    fault = np.flatnonzero(sim.state.group == sim.group_names.index("fault"))
+    v_dt = sim.derived.boundary_velocity_m_per_s * sim.derived.dt_s
+    net = v_dt * ((sim.inversion_step - sim.derived.steps_equilibration) - (sim.steps_run - sim.inversion_step))
     np.testing.assert_allclose(run[-1].x[fault] - run[1].x[fault], -net, atol=2e-6)
 
 
@@ -88,9 +88,9 @@ def test_irregular_fault_file(tmp_path):
     assert y[0] == 150.0 and y[-1] == 0.0
     sim = Simulation(read_runtime(None, TINY + ["listric=constant-heave", f"fault_file={f}"]), tmp_path / "irr")
     sim.initialise()
-    fault = sim.group == sim.group_names.index("fault")
-    on = fault & (sim.y >= 0) & (sim.y <= 150)
-    np.testing.assert_allclose(Polyline(x, y).distance(sim.x[on], sim.y[on]), 0.0, atol=1e-6)
+    fault = sim.state.group == sim.group_names.index("fault")
+    on = fault & (sim.state.y >= 0) & (sim.state.y <= 150)
+    np.testing.assert_allclose(Polyline(x, y).distance(sim.state.x[on], sim.state.y[on]), 0.0, atol=1e-6)
 
 
 @pytest.mark.parametrize("text, words", [

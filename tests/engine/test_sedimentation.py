@@ -27,24 +27,24 @@ def test_refuses_when_settling_outlasts_the_interval():
 def test_deposit_fills_below_sea_level_without_overlap(tmp_path, rise):
     sim = Simulation(read_runtime(None, GROWTH + [f"sea_level_rise={rise}"]), tmp_path / rise)
     sim.initialise()
-    sim._run_to(sim.d.steps_equilibration, _NoBar())
+    sim._run_to(sim.derived.steps_equilibration, _NoBar())
     sim.end_of_equilibration()
-    sim._run_to(sim.step + sim.sed_every, _NoBar())  # 30 display intervals of faulting
+    sim._run_to(sim.step + sim.sedimentation.every, _NoBar())  # 30 display intervals of faulting
     factor = {"static": 0.0, "mid": 0.5}[rise]
-    expect = sim.sea_level0 + (sim.step - sim.d.steps_equilibration) * sim.d.boundary_velocity_m_per_s * sim.d.dt_s * factor
-    assert sim.sea_level() == pytest.approx(expect)
-    n_before = sim.x.size
+    expect = sim.sedimentation.sea_level0 + (sim.step - sim.derived.steps_equilibration) * sim.derived.boundary_velocity_m_per_s * sim.derived.dt_s * factor
+    assert sim.sedimentation.sea_level(sim.step) == pytest.approx(expect)
+    n_before = sim.state.x.size
     added = sim.deposit()
-    assert added > 2 and sim.x.size == n_before + added
-    new = np.arange(n_before, sim.x.size)
-    assert (sim.layer[new] == 25).all() and not sim.wall[new].any()
-    assert (sim.y[new] + sim.radius[new] <= sim.sea_level() + 1e-9).all()
+    assert added > 2 and sim.state.x.size == n_before + added
+    new = np.arange(n_before, sim.state.x.size)
+    assert (sim.state.layer[new] == 25).all() and not sim.state.wall[new].any()
+    assert (sim.state.y[new] + sim.state.radius[new] <= sim.sedimentation.sea_level(sim.step) + 1e-9).all()
     # no new element overlaps any other element or wall
-    act = np.flatnonzero(sim.active)
+    act = np.flatnonzero(sim.state.active)
     for k in new:
-        d = np.hypot(sim.x[act] - sim.x[k], sim.y[act] - sim.y[k])
+        d = np.hypot(sim.state.x[act] - sim.state.x[k], sim.state.y[act] - sim.state.y[k])
         others = act != k
-        assert (d[others] >= sim.radius[act][others] + sim.radius[k] - 1e-9).all()
+        assert (d[others] >= sim.state.radius[act][others] + sim.state.radius[k] - 1e-9).all()
 
 
 class _NoBar:
@@ -67,7 +67,7 @@ def growth_run(tmp_path_factory):
 def test_growth_layers_are_appended_and_numbered_above_24(growth_run):
     sim, folder = growth_run
     run = cdem_post.open(folder, use_store=False)
-    assert sim.sed_events == sim.sed_events_total == 2
+    assert sim.sedimentation.events == sim.sedimentation.events_total == 2
     rows = [len(inc) for inc in run]
     assert rows == sorted(rows) and rows[-1] > rows[0]  # only ever appended
     last = run[-1]
@@ -82,7 +82,7 @@ def test_growth_layers_are_appended_and_numbered_above_24(growth_run):
     assert params["sediment_interval_m"] == pytest.approx(30 * 1.0) and params["growth_layers"] == 2
     # the displacement carries on across the settling pauses
     assert run[-1].displacement == pytest.approx(sim.displacement_of(sim.deform_total))
-    assert sim.steps_run == sim.step == sim.d.steps_equilibration + sim.deform_total + 2 * sim.settle_steps
+    assert sim.steps_run == sim.step == sim.derived.steps_equilibration + sim.deform_total + 2 * sim.sedimentation.settle_steps
 
 
 def test_growth_run_imports_with_identity(growth_run, tmp_path):

@@ -9,7 +9,7 @@ from scipy.linalg import polar
 
 import cdem_post
 from cdem_post.analysis import strain
-from cdem_post.analysis.strain import _BLOCK, fit_strain
+from cdem_post.analysis.strain import _GATHER_MAX, fit_strain
 from cdem_post.shared import runfolder
 from tests.conftest import REPO, write_run
 from tests.naive import naive_gradients, naive_strain
@@ -145,7 +145,7 @@ def test_crowded_blocks_equal_naive_lstsq():
     blocks = sum(padded[1 + i:padded.shape[0] - 1 + i, 1 + j:padded.shape[1] - 1 + j]
                  for i in (-1, 0, 1) for j in (-1, 0, 1))
     occupied = blocks[cells > 0]
-    assert occupied.max() > _BLOCK and occupied.min() <= _BLOCK
+    assert occupied.max() > _GATHER_MAX and occupied.min() <= _GATHER_MAX
     res = fit_strain(px, py, ux, uy, use, cutoff, "lagrangian")
     ref, ref_count = naive_gradients(px, py, ux, uy, use, cutoff)
     np.testing.assert_array_equal(res["neighbours"][use], ref_count[use])

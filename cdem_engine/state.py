@@ -1,0 +1,202 @@
+"""The engine's state: one declaration of the per-element and per-contact fields (HOOMD-blue's
+``State``), which owns their allocation, the appending of rows (sedimentation), the removal of
+elements (erosion, elements lost from the model, removed walls), the neighbour list's rebuild,
+the checkpoint's arrays and the groups of arrays the kernels take.
+
+Rows are elements and keep their identity: they are only ever appended, never reordered or deleted
+(a removed element keeps its row with radius 0 and ``active`` False). Units: metres, seconds,
+newtons per metre of thickness, kilograms per metre, pascals.
+
+The kernels take the arrays in two numba structrefs, :class:`Elements` and :class:`Contacts`
+(fields by name, a handful of arguments instead of thirty). Not tuples: numba 0.68 loses the writes
+a ``prange`` loop makes to arrays unpacked from a tuple argument (tests/engine/test_state.py shows
+it, and that the structrefs keep them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba.core import types
+from numba.experimental import structref
+
+
+@dataclass(frozen=True)
+class Field:
+    """A per-element array: its dtype, the value of a new row, and what it is."""
+
+    dtype: type
+    new: object  # the value of an appended (free) row; None: the caller gives it
+    doc: str
+
+
+#: the per-element fields; all but ``weak`` are the kernels' :class:`Elements`
+ELEMENT_FIELDS: dict[str, Field] = {
+    "x": Field(np.float64, None, "centre x (m)"),
+    "y": Field(np.float64, None, "centre y (m), up positive"),
+    "vx": Field(np.float64, 0.0, "velocity x (m/s)"),
+    "vy": Field(np.float64, 0.0, "velocity y (m/s)"),
+    "fx": Field(np.float64, 0.0, "contact force x (N/m)"),
+    "fy": Field(np.float64, 0.0, "contact force y (N/m)"),
+    "fx_ext": Field(np.float64, 0.0, "external force x (N/m): confining pressure, overburden"),
+    "fy_ext": Field(np.float64, 0.0, "external force y (N/m)"),
+    "radius": Field(np.float64, None, "radius (m); 0 once removed"),
+    "inv_mass": Field(np.float64, None, "1 / mass (per m of thickness, 1/kg); 0 for walls"),
+    "wall": Field(np.bool_, False, "a wall element"),
+    "active": Field(np.bool_, True, "present (False once eroded, lost or a removed wall)"),
+    "group": Field(np.int32, -1, "the wall group (-1: a free element)"),
+    "layer": Field(np.int64, None, "layer number (0: walls)"),
+    "mu_scale": Field(np.float64, 1.0, "friction factor (weak interval, layered friction)"),
+    "strength_scale": Field(np.float64, 1.0, "cohesion or breaking-strain factor"),
+    "x_ref": Field(np.float64, None, "x at the last neighbour build (m)"),
+    "y_ref": Field(np.float64, None, "y at the last neighbour build (m)"),
+    "sxx": Field(np.float64, 0.0, "element stress xx (Pa, compression positive)"),
+    "syy": Field(np.float64, 0.0, "element stress yy (Pa)"),
+    "sxy": Field(np.float64, 0.0, "element stress xy (Pa)"),
+    "weak": Field(np.bool_, False, "in the weak interval"),
+}
+KERNEL_ELEMENTS = tuple(name for name in ELEMENT_FIELDS if name != "weak")
+#: per-contact fields, each element's slots of neighbours: the Verlet list (-1 pads), its length,
+#: the tangential spring displacement (m) and the contact flags. The list is rebuilt into a spare
+#: set of the same arrays (attribute names with a ``2``) and copied back.
+CONTACT_FIELDS: dict[str, tuple[type, object, bool]] = {  # dtype, fill, one slot per neighbour (n, K)
+    "nb": (np.int32, -1, True),
+    "nbn": (np.int32, 0, False),
+    "xs": (np.float64, 0.0, True),
+    "flags": (np.int8, 0, True),
+}
+_OLD_NAMES = {"fx_ext": "ex", "fy_ext": "ey"}  # in checkpoints written by 0.2.0
+
+
+def _unliteral_fields(self, fields):
+    return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+def _structref(name: str, fields, doc: str):
+    """A numba structref type and its Python proxy with these fields (arrays, by name)."""
+    typ = structref.register(type(name + "Type", (types.StructRef,),
+                                  {"preprocess_fields": _unliteral_fields, "__module__": __name__}))
+    proxy = type(name, (structref.StructRefProxy,), {"__doc__": doc, "__module__": __name__})
+    structref.define_proxy(proxy, typ, list(fields))
+    return typ, proxy
+
+
+ElementsType, Elements = _structref("Elements", KERNEL_ELEMENTS,
+                                    "The per-element arrays the kernels take (KERNEL_ELEMENTS, by name).")
+ContactsType, Contacts = _structref("Contacts", CONTACT_FIELDS, "A Verlet list with its history (CONTACT_FIELDS).")
+
+
+class State:
+    """The per-element and per-contact arrays of a model (module docstring); fields are attributes."""
+
+    def __init__(self, columns: dict[str, np.ndarray], K: int, margin: float):
+        """``columns``: the element fields without a new-row value (others may be given too); ``K``:
+        contact slots per element to start with; ``margin``: the Verlet skin (m), how far apart a pair
+        is still listed."""
+        n = len(columns["x"])
+        self.margin = margin
+        for name, f in ELEMENT_FIELDS.items():
+            if name in columns:
+                setattr(self, name, np.asarray(columns[name], dtype=f.dtype))
+            elif name in ("x_ref", "y_ref"):
+                setattr(self, name, np.array(columns[name[0]], dtype=f.dtype))
+            elif f.new is None:
+                raise ValueError(f"the state needs the column {name!r}")
+            else:
+                setattr(self, name, np.full(n, f.new, dtype=f.dtype))
+        self.K = K
+        self._allocate_contacts(n, K)
+
+    @property
+    def n(self) -> int:
+        return self.x.size
+
+    @property
+    def free(self) -> np.ndarray:
+        """Free (not wall) elements that are present."""
+        return ~self.wall & self.active
+
+    def _allocate_contacts(self, n: int, K: int) -> None:
+        for name, (dtype, fill, slots) in CONTACT_FIELDS.items():
+            shape = (n, K) if slots else n
+            setattr(self, name, np.full(shape, fill, dtype))
+            setattr(self, name + "2", np.full(shape, fill, dtype))
+
+    def elements(self) -> Elements:
+        return Elements(*(getattr(self, name) for name in KERNEL_ELEMENTS))
+
+    def contacts(self) -> Contacts:
+        """The contact list."""
+        return Contacts(*(getattr(self, name) for name in CONTACT_FIELDS))
+
+    def spare(self) -> Contacts:
+        """The arrays a rebuild writes the new list into."""
+        return Contacts(*(getattr(self, name + "2") for name in CONTACT_FIELDS))
+
+    def rebuild(self) -> None:
+        """Rebuild the Verlet list now (pairs within the margin of touching), widening the slots when
+        needed; every pair's history is carried over."""
+        from cdem_engine.kernels import build_neighbours
+
+        while True:
+            most = build_neighbours(self.elements(), self.margin, self.spare(), self.contacts())
+            if most <= self.K:
+                break
+            self.grow(int(most) + 4)
+        for name in CONTACT_FIELDS:
+            getattr(self, name)[:] = getattr(self, name + "2")
+        self.x_ref[:] = self.x
+        self.y_ref[:] = self.y
+
+    def grow(self, K: int) -> None:
+        """Widen the contact slots to ``K``, keeping every element's contacts."""
+        old = {name: getattr(self, name) for name in CONTACT_FIELDS}
+        k0 = self.K
+        self.K = K
+        self._allocate_contacts(self.n, K)
+        for name, (_, _, slots) in CONTACT_FIELDS.items():
+            if slots:
+                getattr(self, name)[:, :k0] = old[name]
+            else:
+                getattr(self, name)[:] = old[name]
+
+    def append(self, **columns) -> None:
+        """New free elements as rows at the end (``x``, ``y``, ``radius``, ``layer``, ``inv_mass`` given;
+        the other fields their new-row values); the contacts of the existing rows are kept and the
+        neighbour-build positions reset to the current ones (the caller rebuilds the list)."""
+        n_new = len(columns["x"])
+        m = self.n
+        for name, f in ELEMENT_FIELDS.items():
+            if name in ("x_ref", "y_ref"):
+                continue
+            add = columns[name] if name in columns else np.full(n_new, f.new, dtype=f.dtype)
+            setattr(self, name, np.concatenate([getattr(self, name), np.asarray(add, dtype=f.dtype)]))
+        self.x_ref = self.x.copy()
+        self.y_ref = self.y.copy()
+        old = {name: getattr(self, name) for name in CONTACT_FIELDS}
+        self._allocate_contacts(self.n, self.K)
+        for name in CONTACT_FIELDS:
+            getattr(self, name)[:m] = old[name]
+
+    def remove(self, mask) -> int:
+        """Make elements absent (eroded, lost, a removed wall): inactive, radius 0, at rest; the row
+        stays. Returns how many."""
+        self.active[mask] = False
+        self.radius[mask] = 0.0
+        self.vx[mask] = self.vy[mask] = 0.0
+        return int(np.count_nonzero(mask))
+
+    # -- checkpoints ----------------------------------------------------------------------------
+    def arrays(self) -> dict[str, np.ndarray]:
+        """What a checkpoint holds: every element field and the contact list."""
+        return {name: getattr(self, name) for name in (*ELEMENT_FIELDS, *CONTACT_FIELDS)}
+
+    def load(self, arrays) -> None:
+        """Take the arrays a checkpoint's :meth:`arrays` gave (the rebuild buffers made anew)."""
+        for name in (*ELEMENT_FIELDS, *CONTACT_FIELDS):
+            key = name if name in arrays else _OLD_NAMES.get(name, name)
+            setattr(self, name, np.array(arrays[key]))
+        self.K = self.nb.shape[1]
+        for name, (_, fill, _) in CONTACT_FIELDS.items():
+            setattr(self, name + "2", np.full_like(getattr(self, name), fill))
