@@ -1,9 +1,9 @@
 """Engine speed: our contact kernels vs LAMMPS GRANULAR on the same settled disk packings.
 
 1. LAMMPS (``pip install "lammps[mpi]"``, its own ``bin/lmp`` and ``bin/mpirun``) settles a
-   polydisperse bed (bench/lammps/in.disk_settle; radii 0.05-0.125, LJ units) of about 10,000
-   and 40,000 disks, once, cached in bench/_work/, and dumps it (in.disk_dump).
-2. In one run: LAMMPS times N steps on it (in.disk_bench: gran/hooke/history Kn 1e4, Kt 2/7 Kn,
+   polydisperse bed (bench/lammps/in.disk_settle; radii 0.05-0.125, LJ units) of about 10,000,
+   40,000 and 160,000 disks, once, cached in bench/_work/, and dumps it (in.disk_dump).
+2. In one run: LAMMPS times N steps on it (N / 4 on the 160,000 disks) (in.disk_bench: gran/hooke/history Kn 1e4, Kt 2/7 Kn,
    Coulomb mu 0.5, gravity 10, fix viscous 0.0005, dt 1e-4, walls by wall/gran) with 2 MPI ranks;
    ours runs the same N steps on the same disks with the same Hookean normal and tangential
    springs, Coulomb limit, viscous damping, gravity and time step (walls as rows of wall
@@ -12,7 +12,9 @@
 3. Each side is timed ``--rounds`` times, alternating LAMMPS and ours (the machine's speed drifts:
    alternating gives both the same conditions); prints the median element-steps per second of
    each and their ratio per packing, the wall time and element-steps per second of the sample
-   normal-fault run, and last ``speedup_vs_lammps: X``, the smaller of the two packings' ratios.
+   normal-fault run, and last ``speedup_vs_lammps: X``, the smallest of the three packings' ratios.
+   Our rows are renumbered in Morton order at the neighbour list's first build (the State does it),
+   as LAMMPS sorts its atoms spatially.
 
     python bench/engine_vs_lammps.py [--lammps-bin DIR] [--steps 10000] [--rounds 3]
 """
@@ -37,7 +39,8 @@ import cdem_post.shared.threads  # noqa: E402,F401
 from cdem_engine import kernels  # noqa: E402
 from cdem_engine.state import State  # noqa: E402
 
-PACKINGS = {"n10k": (20, 34.4), "n40k": (40, 68.8)}
+PACKINGS = {"n10k": (20, 34.4), "n40k": (40, 68.8), "n160k": (80, 137.6)}
+STEPS_FRACTION = {"n10k": 1, "n40k": 1, "n160k": 4}  # the 160k bed runs N / 4 steps (the same rate, less time)
 WORK = os.path.join(HERE, "_work")
 
 
@@ -142,17 +145,18 @@ def main() -> None:
     numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
     lmp, mpirun = find_lammps(args.lammps_bin)
     ratios = []
-    for tag in ("n10k", "n40k"):
+    for tag in PACKINGS:
         disks = settled(lmp, mpirun, tag)
         width = PACKINGS[tag][0]
+        steps = args.steps // STEPS_FRACTION[tag]
         t_lmp, t_ours = [], []
         for _ in range(args.rounds):
-            t_lmp.append(time_lammps(lmp, mpirun, tag, args.steps))
-            t_ours.append(time_ours(disks, args.steps, width))
-        rate_lmp = disks.shape[0] * args.steps / np.median(t_lmp)
-        rate_ours = disks.shape[0] * args.steps / np.median(t_ours)
+            t_lmp.append(time_lammps(lmp, mpirun, tag, steps))
+            t_ours.append(time_ours(disks, steps, width))
+        rate_lmp = disks.shape[0] * steps / np.median(t_lmp)
+        rate_ours = disks.shape[0] * steps / np.median(t_ours)
         ratios.append(rate_ours / rate_lmp)
-        print(f"{disks.shape[0]:>6,} disks, {args.steps} steps, median of {args.rounds}: LAMMPS (2 MPI ranks) "
+        print(f"{disks.shape[0]:>7,} disks, {steps} steps, median of {args.rounds}: LAMMPS (2 MPI ranks) "
               f"{rate_lmp / 1e6:6.2f} M atom-steps/s ({min(t_lmp):.2f}-{max(t_lmp):.2f} s); ours (2 threads) "
               f"{rate_ours / 1e6:6.2f} M element-steps/s ({min(t_ours):.2f}-{max(t_ours):.2f} s); "
               f"ratio {ratios[-1]:.2f}", flush=True)

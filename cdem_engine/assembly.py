@@ -7,9 +7,12 @@ pre-arranged geometrically (overlapping pairs pushed apart while a shrinking "gr
 every disk down), then deposited for real: a frictionless DEM settling under gravity in a walled
 box with the engine's own kernels, until the pile is at rest with small elastic overlaps. The pile
 is then cut at the assembly's height and split into 24 layers of equal thickness. The settling uses
-the Eq. 5 constants for the radii in use (so the packing, in model units, is the same at every unit
-scaling); each run's equilibration then settles it again under the run's own gravity and contact law
-before any boundary moves.
+the Eq. 5 spring constant for the radii in use (so the packing, in model units, is the same at
+every unit scaling) and a tenth of Eq. 5's damping: a tall pile under full damping creeps for
+tens of thousands of steps (overdamped), under a tenth it is at rest in about 10,000 steps with
+the same density and coordination (docs/VALIDATION.md). Each run's equilibration then settles it
+again under the run's own gravity, damping and contact law before any boundary moves. A packing
+is stored in Morton order of its positions, so that neighbours are near in memory.
 
 A packed assembly is cached as a text file (``x y radius`` per line, metres, with a header) under
 ``$CDEM_CACHE_DIR`` (default ``~/.cache/cdem-toolkit/assemblies``), keyed by the packing version,
@@ -25,22 +28,32 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from cdem_engine.constants import DAMPING_PER_RADIUS, KN_PER_RADIUS, RADIUS_FRACTIONS
+from cdem_post.shared.cells import morton_order
 from cdem_post.shared.runfolder import atomic_write
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.model import PREGROWTH_LAYERS, weak_layers
 
 #: bump when the packing procedure changes, so cached assemblies of an older procedure are not reused
-PACKING_VERSION = 2
+PACKING_VERSION = 3
+#: the packing's geometric pre-arrangement (iterations) and its settling: damping (a fraction of Eq. 5's;
+#: less damping, so the pile consolidates in fewer steps; docs/VALIDATION.md has the measurements),
+#: at most this many steps (it stops sooner once at rest) and the neighbour list's skin
+ARRANGE_ITERATIONS = 150
+SETTLE_DAMPING = 0.1
+SETTLE_STEPS = 12000
+SETTLE_MARGIN = 1.0  # the settling's Verlet skin, in smallest radii: falling elements, fewer rebuilds
 
 
 def relaxed_packing(width_m: float, height_m: float, radii_m, fraction: float, rng: np.random.Generator,
-                    iterations: int = 1500, settle: bool = False, floor=None, fractions=RADIUS_FRACTIONS):
+                    iterations: int = 1500, settle: bool = False, floor=None, fractions=RADIUS_FRACTIONS,
+                    bar=None):
     """A dense random packing of disks in a box by repeated pushing apart of overlapping pairs.
 
     ``fraction`` of the box is covered by nominal disk area; radii are drawn from ``radii_m`` with the
     number ``fractions``. With ``settle`` each iteration also draws every disk down by a step that
     shrinks to zero over the iterations (a deposition), so the pile rests on the floor with a free top.
-    ``floor(x)`` (optional) is the height of an uneven floor: disks are kept above it.
+    ``floor(x)`` (optional) is the height of an uneven floor: disks are kept above it. ``bar``
+    (optional) is told of each iteration.
     """
     radii_m = np.asarray(radii_m, dtype=float)
     fractions = np.asarray(fractions, dtype=float) / np.sum(fractions)
@@ -51,6 +64,8 @@ def relaxed_packing(width_m: float, height_m: float, radii_m, fraction: float, r
     y = rng.uniform(r, height_m - r)
     reach = 2 * radii_m.max()
     for it in range(iterations):
+        if bar is not None:
+            bar.update(1)
         if settle:
             y = np.maximum(y - 0.05 * radii_m.min() * max(0.0, 1.0 - it / (0.7 * iterations)), r)
             if floor is not None:
@@ -93,13 +108,14 @@ def cache_name(width_m: float, height_m: float, radii_m, seed: int, kn_n_per_m: 
 
 
 def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 2500.0, gravity: float = 9.81,
-                   max_steps: int = 40000, chunk: int = 500, rest_speed: float | None = None):
+                   max_steps: int = SETTLE_STEPS, chunk: int = 500, rest_speed: float | None = None,
+                   damping_factor: float = SETTLE_DAMPING, bar=None):
     """Let a pile of disks settle under gravity in a box (base at y = 0, walls at x = 0 and width).
 
     Frictionless, cohesionless contacts of normal stiffness ``kn_n_per_m`` (the run's), damping
-    ``ν = R_avg × 1091596.58 N·s/m`` (Eq. 5), velocity Verlet as in a run, until the fastest disk is
-    slower than ``rest_speed`` (default: 1e-4 of the smallest radius per second) or ``max_steps``
-    steps. Returns the settled (x, y).
+    ``damping_factor`` × ``R_avg × 1091596.58 N·s/m`` (Eq. 5's), velocity Verlet as in a run, until
+    the fastest disk is slower than ``rest_speed`` (default: 1e-4 of the smallest radius per second)
+    or ``max_steps`` steps. ``bar`` (optional) is told of the steps. Returns the settled (x, y).
     """
     from cdem_engine import kernels
     from cdem_engine.state import State
@@ -107,7 +123,7 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
     r = np.asarray(r, dtype=float)
     classes = np.unique(r)
     kn = float(kn_n_per_m)
-    damping = float(np.mean(classes)) * DAMPING_PER_RADIUS
+    damping = damping_factor * float(np.mean(classes)) * DAMPING_PER_RADIUS
     rw = float(classes[0])
     dt = 0.25 * np.sqrt(density * np.pi * rw * rw / kn)
     top = float(np.max(y + r)) + 2 * float(classes[-1])
@@ -120,7 +136,8 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
     wall = np.r_[np.zeros(nf, np.bool_), np.ones(wx.size, np.bool_)]
     state = State(dict(x=np.concatenate([x, wx]), y=np.concatenate([y, wy]), radius=radius, wall=wall,
                        layer=np.zeros(n, np.int64), group=np.where(wall, 0, -1),
-                       inv_mass=np.where(wall, 0.0, 1.0 / (density * np.pi * radius ** 2))), K=16, margin=0.2 * rw)
+                       inv_mass=np.where(wall, 0.0, 1.0 / (density * np.pi * radius ** 2))), K=16,
+                  margin=SETTLE_MARGIN * rw)
     state.rebuild()
     material = (kn, kn, 0.0, 0.0, kernels.MODEL_FRICTIONAL, 0.0, False, False, kernels.LAW_ADDITIVE)
     walls = (np.zeros(1),) * 4  # friction, cohesion and velocity of the one (resting) wall group
@@ -131,13 +148,15 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
         k, most = kernels.run_steps(chunk - (done % chunk), mid, state.elements(), state.contacts(), state.spare(),
                                     material, walls, motion, state.margin, False)
         done += k
+        if bar is not None:
+            bar.update(k)
         mid = bool(most)
         if mid:  # a rebuild overflowed: wider lists, then finish the step
             state.grow(int(most) + 4)
             state.rebuild()
         elif done % chunk == 0 and np.max(np.hypot(state.vx[:nf], state.vy[:nf])) < rest:
             break
-    return state.x[:nf].copy(), state.y[:nf].copy()
+    return state.by_identity(state.x)[:nf], state.by_identity(state.y)[:nf]
 
 
 def write_assembly(path, x, y, r, note: str) -> str:
@@ -162,11 +181,13 @@ def read_assembly(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def packed_assembly(width_m: float, height_m: float, radii_m, seed: int, assembly_file: str | None = None,
-                    kn_n_per_m: float | None = None):
+                    kn_n_per_m: float | None = None, progress: bool | None = None):
     """Element centres and radii of the assembly, cut to ``width_m`` × ``height_m``.
 
     ``kn_n_per_m`` is the normal stiffness the pile is deposited with (the run's; default: Eq. 5 of
-    the radii). Returns (x, y, radius, source) where source says where it came from.
+    the radii). ``progress``: the packing's report (None: a bar on a terminal, lines in a log,
+    False: none). A new packing is stored in Morton order of its positions (neighbours in nearby
+    rows). Returns (x, y, radius, source) where source says where it came from.
     """
     if kn_n_per_m is None:
         kn_n_per_m = float(np.mean(radii_m)) * KN_PER_RADIUS
@@ -179,9 +200,17 @@ def packed_assembly(width_m: float, height_m: float, radii_m, seed: int, assembl
         if os.path.exists(path):
             x, y, r = read_assembly(path)
         else:
+            from cdem_post.shared.progress import progress as progress_report
+
             rng = np.random.default_rng(seed)
-            x, y, r = relaxed_packing(width_m, height_m * 1.3, radii_m, 0.80, rng, iterations=600, settle=True)
-            x, y = settle_deposit(x, y, r, width_m, kn_n_per_m)
+            with progress_report(ARRANGE_ITERATIONS, "cdem-engine packing (arranging)", "iteration", progress) as bar:
+                x, y, r = relaxed_packing(width_m, height_m * 1.3, radii_m, 0.80, rng, iterations=ARRANGE_ITERATIONS,
+                                          settle=True, bar=bar)
+            with progress_report(SETTLE_STEPS, f"cdem-engine packing (settling {x.size:,} elements)", "step",
+                                 progress, scale=x.size, scaled_unit="element-steps") as bar:
+                x, y = settle_deposit(x, y, r, width_m, kn_n_per_m, bar=bar)
+            order = morton_order(x, y, 2 * float(np.max(r)))
+            x, y, r = x[order], y[order], r[order]
             os.makedirs(os.path.dirname(path), exist_ok=True)
             write_assembly(path, x, y, r, f"{width_m:g} x {height_m:g} m, seed {seed}, packing v{PACKING_VERSION}, "
                            "settled, before cutting")

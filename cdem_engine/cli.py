@@ -66,7 +66,7 @@ def declare_run(sp) -> None:
     p.add_argument("--summary-only", action="store_true", help="initialise, write the summary and stop")
     p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
     p.add_argument("--threads", type=int, help="numba threads (default: all cores)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines written when stderr is not a terminal)")
     p.set_defaults(func=cmd_run)
 
 
@@ -153,7 +153,8 @@ def declare_sweep(sp) -> None:
                        help="biaxial tests at 0, 5, 10, 15 and 20 MPa of the material in SWEEP")
     p.add_argument("--with-repose", action="store_true", help="with --preset: add a repose-collapse run")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="with --preset: override a key")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines "
+                   "written when stderr is not a terminal)")
     p.set_defaults(func=cmd_sweep)
 
 

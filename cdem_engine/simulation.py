@@ -35,13 +35,12 @@ from __future__ import annotations
 
 import io
 import os
-import sys
 import time as _time
 
 import numpy as np
-from tqdm import tqdm
 
 import cdem_post.shared.threads  # noqa: F401  (OpenMP first, before kernels compile)
+from cdem_post.shared.progress import progress as progress_report
 from cdem_engine import kernels
 from cdem_engine.assembly import layers_of, packed_assembly, stratigraphy, write_assembly
 from cdem_engine.boundaries import make_boundary
@@ -55,6 +54,7 @@ from cdem_post.shared import runfolder
 
 K_START = 16
 STOP_CHECK = 2000  # at most this many steps between looks for a stop request
+RENUMBER_STEPS = 5 * STOP_CHECK  # steps between renumberings of the rows in Morton order (state.py)
 
 
 class StopRequested(Exception):
@@ -67,7 +67,11 @@ class Simulation:
     ``params`` are the runtime keys, ``derived`` the constants derived from them, ``boundary`` the
     boundary condition, ``state`` the elements and contacts (after :meth:`initialise`),
     ``operations`` what runs at each chunk's start, ``sedimentation`` the growth strata (or None).
+    ``renumber``: the rows renumbered in Morton order at the set-up's rebuilds and every
+    ``RENUMBER_STEPS`` steps (False only to compare with a run in identity order).
     """
+
+    renumber = True
 
     def __init__(self, params: Parameters, folder: str | os.PathLike):
         self.params = params
@@ -124,15 +128,16 @@ class Simulation:
         return self.boundary.group_names
 
     # -- initialisation ----------------------------------------------------------------------
-    def initialise(self, write: bool = True) -> None:
+    def initialise(self, write: bool = True, progress: bool | None = None) -> None:
         """Assembly, walls, state, the summary and increment 0 (cdem's Initialize).
 
-        ``write=False`` only rebuilds the in-memory set-up (before loading a checkpoint).
+        ``write=False`` only rebuilds the in-memory set-up (before loading a checkpoint); ``progress``:
+        the packing's, when the assembly is packed (None: a bar on a terminal, lines in a log).
         """
         p, d = self.params, self.derived
         os.makedirs(self.folder, exist_ok=True)
         x, y, r, source = packed_assembly(d.width_m, d.height_m, d.radii_m, p.seed, p.assembly_file,
-                                            d.kn_n_per_m)
+                                            d.kn_n_per_m, progress=progress)
         self.assembly_source = source
         keep = ~self.boundary.footwall(x, y, r)
         x, y, r = x[keep], y[keep], r[keep]
@@ -149,7 +154,7 @@ class Simulation:
             reach = p.breaking_strain * 2 * d.max_radius_m
         elif p.cohesion_law.startswith("tensile"):
             reach = p.cohesion / d.kn_n_per_m
-        self.state = State(columns, K_START, margin=max(0.2 * d.radii_m[0], 1.05 * reach))
+        self.state = State(columns, K_START, margin=max(0.2 * d.radii_m[0], 1.05 * reach), renumber=self.renumber)
         self.state.rebuild()
         self.step = 0
         self.number = 0
@@ -258,8 +263,8 @@ class Simulation:
         runfolder.write_key_values(os.path.join(self.folder, runfolder.PARAMETERS_FILE), self.summary(),
                                    "Summary (cdem-engine): everything derived at initialisation\n"
                                    "SI units: m, s, kg (per m of thickness), N/m, N s/m, Pa")
-        free = ~s.wall
-        write_assembly(os.path.join(self.folder, runfolder.ASSEMBLY_FILE), s.x[free], s.y[free], s.radius[free],
+        x, y, radius, wall = (s.by_identity(v) for v in (s.x, s.y, s.radius, s.wall))
+        write_assembly(os.path.join(self.folder, runfolder.ASSEMBLY_FILE), x[~wall], y[~wall], radius[~wall],
                        f"the assembly of this run, from {self.assembly_source}")
         runfolder.remove_markers(self.folder, runfolder.COMPLETE_MARKER, runfolder.FAILED_MARKER,
                                  runfolder.STOPPED_MARKER, runfolder.STOP_REQUEST)
@@ -270,6 +275,7 @@ class Simulation:
         cols = {"x": s.x, "y": s.y, "radius": np.where(s.active, s.radius, 0.0), "layer": s.layer}
         if self.stress:
             cols.update(sxx=s.sxx, syy=s.syy, sxy=s.sxy)
+        cols = {name: s.by_identity(values) for name, values in cols.items()}  # the files' rows
         displacement = self.displacement_at(self.step)
         path = runfolder.write_increment(self.folder, self.number, self.step, self.step * self.derived.dt_s,
                                          displacement, cols)
@@ -336,11 +342,11 @@ class Simulation:
         self.stopped = False
         try:
             if resume:
-                self.initialise(write=False)
+                self.initialise(write=False, progress=progress)
                 self.load_checkpoint()
                 runfolder.remove_markers(self.folder, runfolder.STOPPED_MARKER, runfolder.STOP_REQUEST)
             else:
-                self.initialise()
+                self.initialise(progress=progress)
             self._loop(progress, on_increment)
         except StopRequested:
             self._stop(on_increment)
@@ -381,6 +387,8 @@ class Simulation:
         while self.step < target:
             if os.path.exists(os.path.join(self.folder, runfolder.STOP_REQUEST)):
                 raise StopRequested
+            if self.renumber and self.step % RENUMBER_STEPS == 0 and self.step > 0:
+                self.state.rebuild()  # renumbered: neighbours stay close in memory as elements move
             self.apply_operations(self.step)
             chunk = min(target - self.step, STOP_CHECK - self.step % STOP_CHECK)
             if self.updates:
@@ -390,7 +398,7 @@ class Simulation:
             bar.set_postfix_str(f"t={self.step * self.derived.dt_s:.0f} s, disp={self.displacement_at(self.step):.4g}")
 
     def _loop(self, progress, on_increment) -> None:
-        show = sys.stderr.isatty() if progress is None else progress
+        show = progress
         E = self.derived.steps_equilibration
         S = self.steps_per_increment
         self.start_step = self.step
@@ -402,12 +410,13 @@ class Simulation:
             if on_increment is not None:
                 on_increment(path)
 
-        with tqdm(total=self.steps_run, initial=self.step, unit="step", disable=not show, dynamic_ncols=True,
-                  desc="cdem-engine") as bar:
+        with progress_report(self.steps_run, "cdem-engine equilibration", "step", show, initial=self.step,
+                             scale=self.state.n, scaled_unit="element-steps") as bar:
             if self.number == 0:  # equilibration, then increment 1
                 self._run_to(E, bar, stress_at_target=self.stress)
                 self.end_of_equilibration()
                 write()
+            bar.set_description("cdem-engine deformation")
             while True:
                 done = self.deform_steps()
                 sed = self.sedimentation

@@ -3,9 +3,13 @@
 elements (erosion, elements lost from the model, removed walls), the neighbour list's rebuild,
 the checkpoint's arrays and the groups of arrays the kernels take.
 
-Rows are elements and keep their identity: they are only ever appended, never reordered or deleted
-(a removed element keeps its row with radius 0 and ``active`` False). Units: metres, seconds,
-newtons per metre of thickness, kilograms per metre, pascals.
+Every element has an identity, the row it has in the run's files (``ident``): elements are only ever
+appended, never deleted (a removed element keeps its identity with radius 0 and ``active`` False).
+In memory the rows are *renumbered* at each rebuild of the neighbour list by :meth:`State.rebuild`
+into Morton order of the neighbour cells, so that neighbours lie close in memory (a model packed at
+random runs three times faster at 120,000 elements); :meth:`State.by_identity` gives a field in
+identity order, as the files and the checkpoint's readers see it. Units: metres, seconds, newtons
+per metre of thickness, kilograms per metre, pascals.
 
 The kernels take the arrays in two numba structrefs, :class:`Elements` and :class:`Contacts`
 (fields by name, a handful of arguments instead of thirty). Not tuples: numba 0.68 loses the writes
@@ -20,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba.core import types
 from numba.experimental import structref
+
+from cdem_post.shared.cells import morton_order
 
 
 @dataclass(frozen=True)
@@ -55,8 +61,9 @@ ELEMENT_FIELDS: dict[str, Field] = {
     "syy": Field(np.float64, 0.0, "element stress yy (Pa)"),
     "sxy": Field(np.float64, 0.0, "element stress xy (Pa)"),
     "weak": Field(np.bool_, False, "in the weak interval"),
+    "ident": Field(np.int64, None, "the element's identity: its row in the run's files"),
 }
-KERNEL_ELEMENTS = tuple(name for name in ELEMENT_FIELDS if name != "weak")
+KERNEL_ELEMENTS = tuple(name for name in ELEMENT_FIELDS if name not in ("weak", "ident"))
 #: per-contact fields, each element's slots of neighbours: the Verlet list (-1 pads), its length,
 #: the tangential spring displacement (m) and the contact flags. The list is rebuilt into a spare
 #: set of the same arrays (attribute names with a ``2``) and copied back.
@@ -90,15 +97,18 @@ ContactsType, Contacts = _structref("Contacts", CONTACT_FIELDS, "A Verlet list w
 class State:
     """The per-element and per-contact arrays of a model (module docstring); fields are attributes."""
 
-    def __init__(self, columns: dict[str, np.ndarray], K: int, margin: float):
-        """``columns``: the element fields without a new-row value (others may be given too); ``K``:
-        contact slots per element to start with; ``margin``: the Verlet skin (m), how far apart a pair
-        is still listed."""
+    def __init__(self, columns: dict[str, np.ndarray], K: int, margin: float, renumber: bool = True):
+        """``columns``: the element fields without a new-row value (others may be given too), rows in
+        identity order; ``K``: contact slots per element to start with; ``margin``: the Verlet skin (m),
+        how far apart a pair is still listed; ``renumber``: Morton order at each :meth:`rebuild`."""
         n = len(columns["x"])
         self.margin = margin
+        self.renumbering = renumber
         for name, f in ELEMENT_FIELDS.items():
             if name in columns:
                 setattr(self, name, np.asarray(columns[name], dtype=f.dtype))
+            elif name == "ident":
+                self.ident = np.arange(n, dtype=f.dtype)
             elif name in ("x_ref", "y_ref"):
                 setattr(self, name, np.array(columns[name[0]], dtype=f.dtype))
             elif f.new is None:
@@ -135,10 +145,12 @@ class State:
         return Contacts(*(getattr(self, name + "2") for name in CONTACT_FIELDS))
 
     def rebuild(self) -> None:
-        """Rebuild the Verlet list now (pairs within the margin of touching), widening the slots when
-        needed; every pair's history is carried over."""
+        """Renumber the rows (when renumbering) and rebuild the Verlet list now (pairs within the margin
+        of touching), widening the slots when needed; every pair's history is carried over."""
         from cdem_engine.kernels import build_neighbours
 
+        if self.renumbering:
+            self.renumber()
         while True:
             most = build_neighbours(self.elements(), self.margin, self.spare(), self.contacts())
             if most <= self.K:
@@ -148,6 +160,36 @@ class State:
             getattr(self, name)[:] = getattr(self, name + "2")
         self.x_ref[:] = self.x
         self.y_ref[:] = self.y
+
+    def renumber(self) -> None:
+        """Put the rows in Morton order of cells of the neighbour search's size (present elements
+        first, then the absent ones); the contact list is renumbered with them (the next build
+        carries its history over). No change when the rows are in that order already."""
+        present = self.active & (self.radius > 0)
+        cell = 2.0 * float(self.radius[present].max(initial=0.0)) + self.margin
+        x = np.where(present, self.x, np.nan)
+        order = morton_order(x, self.y, cell if cell > 0 else 1.0)
+        if np.array_equal(order, np.arange(self.n)):
+            return
+        for name in ELEMENT_FIELDS:
+            setattr(self, name, getattr(self, name)[order])
+        new_row = np.empty(self.n, np.int32)
+        new_row[order] = np.arange(self.n, dtype=np.int32)
+        for name in CONTACT_FIELDS:
+            setattr(self, name, getattr(self, name)[order])
+        self.nb = np.where(self.nb >= 0, new_row[np.maximum(self.nb, 0)], -1).astype(np.int32)
+
+    def by_identity(self, values: np.ndarray) -> np.ndarray:
+        """A per-row array (a field, or one computed from fields) in identity order (the files' rows)."""
+        out = np.empty_like(values)
+        out[self.ident] = values
+        return out
+
+    def rows_of(self, identities) -> np.ndarray:
+        """The rows in memory now of elements given by identity."""
+        row = np.empty(self.n, np.int64)
+        row[self.ident] = np.arange(self.n)
+        return row[identities]
 
     def grow(self, K: int) -> None:
         """Widen the contact slots to ``K``, keeping every element's contacts."""
@@ -170,7 +212,10 @@ class State:
         for name, f in ELEMENT_FIELDS.items():
             if name in ("x_ref", "y_ref"):
                 continue
-            add = columns[name] if name in columns else np.full(n_new, f.new, dtype=f.dtype)
+            if name == "ident":
+                add = np.arange(m, m + n_new)
+            else:
+                add = columns[name] if name in columns else np.full(n_new, f.new, dtype=f.dtype)
             setattr(self, name, np.concatenate([getattr(self, name), np.asarray(add, dtype=f.dtype)]))
         self.x_ref = self.x.copy()
         self.y_ref = self.y.copy()
@@ -196,6 +241,9 @@ class State:
         """Take the arrays a checkpoint's :meth:`arrays` gave (the rebuild buffers made anew)."""
         for name in (*ELEMENT_FIELDS, *CONTACT_FIELDS):
             key = name if name in arrays else _OLD_NAMES.get(name, name)
+            if key == "ident" and key not in arrays:  # a checkpoint from before renumbering
+                self.ident = np.arange(len(arrays["x"]), dtype=np.int64)
+                continue
             setattr(self, name, np.array(arrays[key]))
         self.K = self.nb.shape[1]
         for name, (_, fill, _) in CONTACT_FIELDS.items():

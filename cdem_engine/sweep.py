@@ -29,7 +29,6 @@ import itertools
 import math
 import os
 import re
-import sys
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -203,7 +202,8 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
               threads_per_run: int = 1, progress: bool | None = None, client=None, task=run_one) -> pd.DataFrame:
     """Run every variant not yet done; returns the sweep table (also in ``out_dir/sweep.csv``)."""
     from dask.distributed import as_completed
-    from tqdm import tqdm
+
+    from cdem_post.shared.progress import progress as progress_report
 
     out_dir = os.fspath(out_dir)
     os.makedirs(out_dir, exist_ok=True)
@@ -227,7 +227,6 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
     own = client is None
     if own:
         client = make_client(scheduler, workers, threads_per_run)
-    show = sys.stderr.isatty() if progress is None else progress
     futures = {}
     try:
         for v in todo:
@@ -235,7 +234,7 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
                                 threads_per_run, key=f"cdem-run-{v.name}-{time.time_ns()}", pure=False)
             futures[fut] = v
         failed = 0
-        with tqdm(total=len(todo), desc="sweep", unit="run", disable=not show) as bar:
+        with progress_report(len(todo), "sweep", "run", progress) as bar:
             for fut in as_completed(futures):
                 v = futures[fut]
                 try:

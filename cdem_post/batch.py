@@ -10,7 +10,6 @@ in milliseconds. DIR is a run folder or a folder of run folders (a sweep).
 from __future__ import annotations
 
 import os
-import sys
 
 import pandas as pd
 
@@ -63,7 +62,8 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
               workers: int | None = None, progress: bool | None = None, client=None) -> pd.DataFrame:
     """Run an analysis over many runs/increments as Dask tasks; returns (run, increment, output) rows."""
     from dask.distributed import as_completed
-    from tqdm import tqdm
+
+    from cdem_post.shared.progress import tracked
 
     import cdem_post
 
@@ -82,11 +82,10 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
     own = client is None
     if own:
         client = make_client(scheduler, workers, 1)
-    show = sys.stderr.isatty() if progress is None else progress
     rows = []
     try:
         futures = {client.submit(analysis_task, r, analysis, i, reference, pure=False): (r, i) for r, i in jobs}
-        for fut in tqdm(as_completed(futures), total=len(futures), desc=analysis, unit="task", disable=not show):
+        for fut in tracked(as_completed(futures), len(futures), analysis, "task", progress):
             r, i = futures[fut]
             rows.append({"run": r, "increment": i, "output": fut.result()})
     finally:

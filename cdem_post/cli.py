@@ -87,7 +87,8 @@ def add_animation_options(p) -> None:
     p.add_argument("--reference", default="total", help="reference for quantities (default total)")
     p.add_argument("--quality", type=int, default=5, help="1 (small) to 10 (best), default 5")
     p.add_argument("--fps", type=float, default=5.0, help="frames per second (default 5)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines "
+                   "written when stderr is not a terminal)")
     add_reader_options(p)
 
 
@@ -122,7 +123,7 @@ def declare_import(sp) -> None:
             "that reopens in milliseconds. Re-importing a grown folder parses only the new increments.")
     p.add_argument("path", help="run folder or displacement table")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines written when stderr is not a terminal)")
     add_reader_options(p)
     p.set_defaults(func=cmd_import)
 
@@ -234,7 +235,7 @@ def declare_export_series(sp) -> None:
         if name == "export-vtk":
             p.add_argument("--faults", action="store_true", help="also the measured fault traces and horizons as "
                            "poly-lines beside the points (NAME_faults_N.vtu, NAME_horizons_N.vtu and their .pvd)")
-        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+        p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines written when stderr is not a terminal)")
         add_reader_options(p)
         p.set_defaults(func=cmd_export_series, series=name)
 
@@ -273,7 +274,7 @@ def declare_structure(sp) -> None:
     p.add_argument("--lag", type=int, default=5, help="increments back for the incremental strain that tells "
                    "active and new faults (default 5)")
     p.add_argument("--out", required=True, help="folder for the tables (created)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines written when stderr is not a terminal)")
     add_reader_options(p)
     p.set_defaults(func=cmd_structure)
 
@@ -592,7 +593,8 @@ def declare_batch(sp) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--scheduler", help="address of a running Dask scheduler")
     g.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines "
+                   "written when stderr is not a terminal)")
     p.set_defaults(func=cmd_batch)
 
 

@@ -137,12 +137,9 @@ def collection_times(run: Run, indices) -> tuple[str, list[float]]:
 
 
 def _progress(total: int, progress, desc: str):
-    import sys
+    from cdem_post.shared.progress import progress as progress_report
 
-    from tqdm import tqdm
-
-    show = sys.stderr.isatty() if progress is None else progress
-    return tqdm(total=total, desc=desc, unit="inc", disable=not show, leave=False)
+    return progress_report(total, desc, "increment", progress, leave=False)
 
 
 class _present_frames:

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import os
-import sys
 from dataclasses import dataclass
 
-from tqdm import tqdm
+from cdem_post.shared.progress import progress as progress_report
 
 from cdem_post.errors import CdemInputError
 from cdem_post.readers import reader_for
@@ -138,13 +137,12 @@ def _import_locked(reader: Reader, spath: str, frames, complete_only: bool, prog
                              + "; give the file-name pattern with --pattern", reader.path)
     todo = frames[keep:]
     reused = keep
-    show = sys.stderr.isatty() if progress is None else progress
     pending = None
     parsed = 0
     writer: _store.StoreWriter | None = None
     written = 0  # bytes added since the last commit
     try:
-        with tqdm(total=len(todo), desc="import", unit="inc", disable=not show, leave=False) as bar:
+        with progress_report(len(todo), "import", "increment", progress, leave=False) as bar:
             for pos, frame in enumerate(todo):
                 try:
                     raw, frame = _read_stable(reader, frame)

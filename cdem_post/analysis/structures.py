@@ -44,7 +44,6 @@ Per increment, on the free elements present (lengths in metres, angles in degree
 from __future__ import annotations
 
 import os
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -726,11 +725,11 @@ def structure(run: Run, increment="last", lag: int = DEFAULT_LAG, rules: Structu
     if levels is not None:
         notes.append(f"the layer numbers are marker bands (they do not rise upwards): horizons 1 to {len(levels)} "
                      "are the bands' boundaries numbered upwards by their reference height")
-    from tqdm import tqdm
+    from cdem_post.shared.progress import tracked
 
-    show = (sys.stderr.isatty() and len(indices) > 1) if progress is None else progress
+    show = False if progress is None and len(indices) == 1 else progress
     snapshots = []
-    for i in tqdm(indices, desc="structure", unit="inc", disable=not show, leave=False):
+    for i in tracked(indices, len(indices), "structure", "increment", show, leave=False):
         k_inc = max(i - lag, k_total) if i > k_total else None
         snapshots.append(_analyse(run, i, k_total, k_inc, rules, r, levels))
     ids_per, history = _track(snapshots, r, rules)

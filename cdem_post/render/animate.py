@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import os
-import sys
 
 import numpy as np
-from tqdm import tqdm
+from cdem_post.shared.progress import tracked
 
 from cdem_post.errors import CdemInputError
 from cdem_post.render import elements as el
@@ -50,9 +49,8 @@ def animate(run: Run, path, color: str = "layer", reference="total", odd_only: b
     size = figure_size(run, frames[-1], 8.0)
     # the view of the last frame (the most deformed) holds every frame
     images = []
-    show = sys.stderr.isatty() if progress is None else progress
     last = run[frames[-1]]
-    for i in tqdm(frames, desc="animate", unit="frame", disable=not show, leave=False):
+    for i in tracked(frames, len(frames), "animate", "frame", progress, leave=False):
         fig = Figure(figsize=size)
         ax, cax = fixed_axes(fig, colorbar=norm is not None)
         scene = draw_increment(ax, run, i, color, reference, norm=norm, **draw_kw)

@@ -11,10 +11,9 @@ of them.
 from __future__ import annotations
 
 import os
-import sys
 
 import numpy as np
-from tqdm import tqdm
+from cdem_post.shared.progress import tracked
 
 from cdem_post.errors import CdemInputError
 from cdem_post.render import elements as el
@@ -86,8 +85,7 @@ def compare(runs: list[Run], path, color: str = "layer", reference="total", by: 
     panel_h = max(2.0, min(panel_w * (y1 - y0) / max(x1 - x0, 1e-9), 8.0)) + 0.9
     dpi = int(50 + (quality - 1) * 10) if ext != ".png" else 120
     images = []
-    show = sys.stderr.isatty() if progress is None else progress
-    for row in tqdm(frames, desc="compare", unit="frame", disable=not show, leave=False):
+    for row in tracked(frames, len(frames), "compare", "frame", progress, leave=False):
         fig = Figure(figsize=(panel_w * n + (1.0 if norm is not None else 0.2), panel_h), layout="constrained")
         axes = fig.subplots(1, n, sharex=True, sharey=True, squeeze=False)[0]
         mappable = None

@@ -52,3 +52,29 @@ def masked_bounds(x, y, mask):
             if y[i] > y1:
                 y1 = y[i]
     return x0, y0, x1, y1, count
+
+
+def _spread_bits(v: np.ndarray) -> np.ndarray:
+    """The bits of 32-bit ``v`` spaced out to the even bits of a 64-bit word (for Morton keys)."""
+    v = v.astype(np.uint64) & np.uint64(0xFFFFFFFF)
+    for shift, mask in ((16, 0x0000FFFF0000FFFF), (8, 0x00FF00FF00FF00FF), (4, 0x0F0F0F0F0F0F0F0F),
+                        (2, 0x3333333333333333), (1, 0x5555555555555555)):
+        v = (v | (v << np.uint64(shift))) & np.uint64(mask)
+    return v
+
+
+def morton_order(x: np.ndarray, y: np.ndarray, cell: float) -> np.ndarray:
+    """The permutation that puts points in Morton (Z-curve) order of square cells of side ``cell``.
+
+    Points in one cell keep their order (a stable sort), so the result depends on the positions
+    only. Non-finite positions sort last.
+    """
+    finite = np.isfinite(x) & np.isfinite(y)
+    if not finite.any():
+        return np.arange(x.size)
+    x0, y0 = np.min(x[finite]), np.min(y[finite])
+    ix = np.where(finite, np.floor((np.where(finite, x, x0) - x0) / cell), 0).astype(np.int64)
+    iy = np.where(finite, np.floor((np.where(finite, y, y0) - y0) / cell), 0).astype(np.int64)
+    key = _spread_bits(ix) | (_spread_bits(iy) << np.uint64(1))
+    key[~finite] = np.iinfo(np.uint64).max
+    return np.argsort(key, kind="stable")

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import cdem_post
-from cdem_engine import kernels
+from cdem_engine import kernels, simulation
 from cdem_engine.cli import main as engine_main
 from cdem_engine.constants import KN_TABLE1, derive
 from cdem_engine.runtime import read_runtime
@@ -184,9 +184,9 @@ def test_run_folder_contents(normal_fault_run):
 
 def test_walls_move_exactly_by_the_velocity_rule(normal_fault_run):
     sim, folder = normal_fault_run
-    run = cdem_post.open(folder, use_store=False)
     k = sim.group_names.index("base_hanging_wall")
-    rows = np.flatnonzero(sim.state.group == k)
+    run = cdem_post.open(folder, use_store=False)
+    rows = sim.state.ident[sim.state.group == k]  # identities: the rows of the files
     v = sim.derived.boundary_velocity_m_per_s
     dip = math.radians(sim.params.fault_dip)
     steps = sim.steps_run - sim.derived.steps_equilibration
@@ -194,7 +194,7 @@ def test_walls_move_exactly_by_the_velocity_rule(normal_fault_run):
     uy = run[-1].y[rows] - run[1].y[rows]
     np.testing.assert_allclose(ux, v * sim.derived.dt_s * steps * math.cos(dip), atol=2e-6)
     np.testing.assert_allclose(uy, -v * sim.derived.dt_s * steps * math.sin(dip), atol=2e-6)
-    foot = np.flatnonzero(sim.state.group == sim.group_names.index("base_footwall"))
+    foot = sim.state.ident[sim.state.group == sim.group_names.index("base_footwall")]
     np.testing.assert_array_equal(run[-1].x[foot], run[0].x[foot])
 
 
@@ -276,7 +276,7 @@ def test_repose_walls_are_removed_after_equilibration(tmp_path):
     sim = Simulation(tiny("boundary=repose-collapse", "removed_walls=both", "display_interval=10"), tmp_path / "rep")
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / "rep", use_store=False)
-    left = np.flatnonzero(sim.state.group == sim.group_names.index("left"))
+    left = sim.state.ident[sim.state.group == sim.group_names.index("left")]
     assert (run[0].radius[left] > 0).all() and (run[-1].radius[left] == 0).all()
     assert not run[-1].present[left].any()
     assert all(inc.displacement == 0.0 for inc in run)
@@ -334,7 +334,7 @@ def test_summary_only(tmp_path, capsys):
 
 
 def _group_shift(sim, run, name):
-    rows = np.flatnonzero(sim.state.group == sim.group_names.index(name))
+    rows = sim.state.ident[sim.state.group == sim.group_names.index(name)]
     return run[-1].x[rows] - run[1].x[rows], run[-1].y[rows] - run[1].y[rows]
 
 
@@ -391,7 +391,7 @@ def test_inversion_reverses_the_fault(tmp_path):
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / "inv", use_store=False)
     # forward for half of the deformation steps, then back by the same amount: net displacement ~0
-    rows = np.flatnonzero(sim.state.group == sim.group_names.index("base_hanging_wall"))
+    rows = sim.state.ident[sim.state.group == sim.group_names.index("base_hanging_wall")]
     disp = [inc.displacement for inc in run]
     peak = int(np.argmax(disp))
     assert 0 < peak < len(run) - 1 and disp[-1] < disp[peak]
@@ -477,10 +477,59 @@ def test_an_element_that_falls_out_of_the_model_is_removed(tmp_path):
     k = int(np.flatnonzero(~sim.state.wall)[0])
     sim.state.x[k] = sim.state.x[~sim.state.wall].max() + 3 * sim.derived.width_m  # beyond the end of the base: nothing under it
     sim.state.y[k] = sim.state.y[sim.state.wall].min() - sim.derived.height_m + 1.0  # falling (damped: ~1 m/s), a metre above the limit
+    ident = sim.state.ident[k]  # its row in the files (in memory the rows are renumbered)
     sim.state.rebuild()
     sim._loop(False, None)
+    k = sim.state.rows_of(ident)
     assert not sim.state.active[k] and sim.state.radius[k] == 0.0
     assert (sim.state.active & ~sim.state.wall).sum() == sim.n_free - 1  # only that one
     run = cdem_post.open(tmp_path / "out", use_store=False)
-    assert not run[-1].present[k]
+    assert not run[-1].present[ident]
     assert sim.state.y[k] > sim.state.y[sim.state.wall].min() - 2 * sim.derived.height_m  # it did not fall for ever
+
+
+def test_renumbering_changes_only_the_rounding_and_keeps_the_rows_identities(tmp_path, monkeypatch):
+    # rows renumbered in Morton order at the set-up's rebuilds and every STOP_CHECK steps here (the
+    # chunks' starts): the files' rows are the same elements as in a run that never renumbers
+    monkeypatch.setattr(simulation, "RENUMBER_STEPS", simulation.STOP_CHECK)
+    runs = {}
+    for renumber in (False, True):
+        sim = Simulation(tiny("calculate_stress=true"), tmp_path / f"r{renumber}")
+        sim.renumber = renumber
+        sim.run(progress=False)
+        runs[renumber] = (sim, cdem_post.open(tmp_path / f"r{renumber}", use_store=False))
+    sim, run = runs[True]
+    assert sim.steps_run > 2 * simulation.STOP_CHECK and not np.array_equal(sim.state.ident, np.arange(sim.state.n))
+    plain = runs[False][1]
+    assert len(run) == len(plain)
+    for a, b in zip(run, plain):
+        np.testing.assert_array_equal(a.layer, b.layer)
+        np.testing.assert_array_equal(a.radius, b.radius)
+        np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-6 * sim.derived.max_radius_m)
+        np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-6 * sim.derived.max_radius_m)
+    assert (tmp_path / "rTrue" / "assembly.txt").read_bytes() == (tmp_path / "rFalse" / "assembly.txt").read_bytes()
+    # and a run killed after renumberings resumes to the same bytes (the checkpoint keeps the rows' order)
+    folder = tmp_path / "killed"
+
+    def kill_after_third(path):
+        if path.endswith("modelresults3.txt"):
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        Simulation(tiny("calculate_stress=true"), folder).run(progress=False, on_increment=kill_after_third)
+    Simulation(tiny("calculate_stress=true"), folder).run(resume=True, progress=False)
+    for k in range(len(run)):
+        name = f"modelresults{k}.txt"
+        assert filecmp.cmp(tmp_path / "rTrue" / name, folder / name, shallow=False), name
+
+
+def test_a_run_in_a_job_log_writes_plain_progress_lines(tmp_path, capsys):
+    # stderr not a terminal (as in a SLURM or PBS job): one line per 5 % or 30 s, with phase, rate and ETA
+    Simulation(tiny(), tmp_path / "log").run()
+    err = capsys.readouterr().err
+    assert "\r" not in err
+    lines = [line for line in err.splitlines() if line.startswith("cdem-engine ")]
+    assert 3 <= len(lines) <= 25  # the tiny run's chunks of steps are a third of it each
+    assert any(line.startswith("cdem-engine equilibration: ") and "ETA" in line for line in lines)
+    assert any(line.startswith("cdem-engine deformation: ") and "M element-steps/s" in line for line in lines)
+    assert "100%" in lines[-1] and "done in" in lines[-1]

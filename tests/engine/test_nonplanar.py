@@ -45,8 +45,8 @@ def test_constant_heave_kinematics(tmp_path):
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / "h", use_store=False)
     heave = sim.derived.boundary_velocity_m_per_s * sim.derived.dt_s * (sim.steps_run - sim.derived.steps_equilibration)
-    fault = np.flatnonzero(sim.state.group == sim.group_names.index("fault"))
-    base = np.flatnonzero(sim.state.group == sim.group_names.index("base"))
+    fault = sim.state.ident[sim.state.group == sim.group_names.index("fault")]
+    base = sim.state.ident[sim.state.group == sim.group_names.index("base")]
     np.testing.assert_allclose(run[-1].x[fault] - run[1].x[fault], -heave, atol=2e-6)
     np.testing.assert_allclose(run[-1].y[fault] - run[1].y[fault], 0.0, atol=1e-9)
     drop = heave * math.tan(sim.boundary.lowermost_dip)
@@ -60,11 +60,11 @@ def test_constant_displacement_kinematics(tmp_path):
     run = cdem_post.open(tmp_path / "d", use_store=False)
     b = sim.boundary
     D = run[-1].displacement
-    rows = np.array([np.flatnonzero(sim.state.group == k)[0] for k in b.fault_groups])
+    rows = np.array([sim.state.ident[sim.state.group == k][0] for k in b.fault_groups])
     tx, ty = b.sheet.at(np.clip(b.fault_s0 + D, 0, b.sheet.length))
     np.testing.assert_allclose(run[-1].x[rows], tx, atol=1e-3)  # slid along the trace by D
     np.testing.assert_allclose(run[-1].y[rows], ty, atol=1e-3)
-    base = np.flatnonzero(sim.state.group == sim.group_names.index("base"))
+    base = sim.state.ident[sim.state.group == sim.group_names.index("base")]
     low = b.lowermost_dip
     np.testing.assert_allclose(run[-1].x[base] - run[1].x[base], D * math.cos(low), atol=2e-6)
     np.testing.assert_allclose(run[-1].y[base] - run[1].y[base], -D * math.sin(low), atol=2e-6)
@@ -75,7 +75,7 @@ def test_inverted_listric_fault_returns(tmp_path):
                      tmp_path / "i")
     sim.run(progress=False)
     run = cdem_post.open(tmp_path / "i", use_store=False)
-    fault = np.flatnonzero(sim.state.group == sim.group_names.index("fault"))
+    fault = sim.state.ident[sim.state.group == sim.group_names.index("fault")]
     v_dt = sim.derived.boundary_velocity_m_per_s * sim.derived.dt_s
     net = v_dt * ((sim.inversion_step - sim.derived.steps_equilibration) - (sim.steps_run - sim.inversion_step))
     np.testing.assert_allclose(run[-1].x[fault] - run[1].x[fault], -net, atol=2e-6)

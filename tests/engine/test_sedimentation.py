@@ -36,7 +36,7 @@ def test_deposit_fills_below_sea_level_without_overlap(tmp_path, rise):
     n_before = sim.state.x.size
     added = sim.deposit()
     assert added > 2 and sim.state.x.size == n_before + added
-    new = np.arange(n_before, sim.state.x.size)
+    new = sim.state.rows_of(np.arange(n_before, sim.state.x.size))  # the new identities' rows in memory
     assert (sim.state.layer[new] == 25).all() and not sim.state.wall[new].any()
     assert (sim.state.y[new] + sim.state.radius[new] <= sim.sedimentation.sea_level(sim.step) + 1e-9).all()
     # no new element overlaps any other element or wall

@@ -3,6 +3,8 @@ checkpoint arrays round-tripped, and the structrefs the kernels take keep their 
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 from numba import njit, prange
@@ -50,7 +52,8 @@ def test_fields_have_their_declared_types_and_new_row_values():
         assert getattr(s, name).dtype == f.dtype and getattr(s, name).shape == (s.n,), name
     assert s.vx.sum() == 0 and (s.active).all() and (s.mu_scale == 1.0).all() and (s.group == -1).all()
     np.testing.assert_array_equal(s.x_ref, s.x)
-    assert set(KERNEL_ELEMENTS) == set(ELEMENT_FIELDS) - {"weak"}
+    assert set(KERNEL_ELEMENTS) == set(ELEMENT_FIELDS) - {"weak", "ident"}
+    np.testing.assert_array_equal(s.ident, np.arange(s.n))
     with pytest.raises(ValueError, match="radius"):
         State(dict(x=np.zeros(2), y=np.zeros(2)), K=2, margin=0.0)
 
@@ -98,3 +101,44 @@ def test_checkpoint_arrays_round_trip(tmp_path):
     for name in (*ELEMENT_FIELDS, *CONTACT_FIELDS):
         assert getattr(t, name).tobytes() == getattr(s, name).tobytes(), name
     assert t.K == s.K and t.nb2.shape == s.nb.shape and (t.nb2 == -1).all()
+
+
+def test_renumbering_puts_neighbours_close_and_keeps_identities_and_contacts():
+    rng = np.random.default_rng(3)
+    n = 600
+    gx, gy = np.meshgrid(np.arange(30) * 1.15, np.arange(20) * 1.15)
+    order = rng.permutation(n)  # a packing's random row order
+    cols = dict(x=gx.ravel()[order] + rng.uniform(-0.03, 0.03, n), y=gy.ravel()[order], radius=np.full(n, 0.6),
+                wall=np.zeros(n, bool), layer=np.arange(n) % 24 + 1, inv_mass=np.ones(n))
+    plain = State(cols, K=8, margin=0.1, renumber=False)
+    plain.rebuild()
+    i = np.repeat(np.arange(n)[:, None], 8, axis=1)
+    lo, hi = np.minimum(i, plain.nb), np.maximum(i, plain.nb)
+    plain.xs[:] = np.where(plain.nb >= 0, lo * 1e-3 + hi * 1e-6, 0.0)  # a history (one per pair) to carry over
+    plain.flags[:] = 1
+    s = copy.deepcopy(plain)
+    s.renumbering = True
+    s.rebuild()
+    assert sorted(s.ident) == list(range(n)) and not np.array_equal(s.ident, np.arange(n))
+    for name in ("x", "y", "layer", "radius"):
+        np.testing.assert_array_equal(s.by_identity(getattr(s, name)), cols[name].astype(getattr(s, name).dtype))
+    np.testing.assert_array_equal(s.rows_of(s.ident), np.arange(n))
+
+    def pairs(state):  # {(identity i, identity j): history} of every listed pair
+        out = {}
+        for i in range(state.n):
+            for k in range(state.nbn[i]):
+                j = state.nb[i, k]
+                out[tuple(sorted((state.ident[i], state.ident[j])))] = (state.xs[i, k], state.flags[i, k])
+        return out
+
+    assert pairs(s) == pairs(plain)  # the same pairs with the same history, whichever row holds them
+
+    def spread(state):  # the mean index distance of listed neighbours
+        i = np.repeat(np.arange(state.n), state.nbn)
+        j = np.concatenate([state.nb[k, :state.nbn[k]] for k in range(state.n)])
+        return np.abs(i - j).mean()
+
+    assert spread(s) < 0.15 * spread(plain)
+    s.rebuild()  # in order already: nothing moves
+    assert pairs(s) == pairs(plain)

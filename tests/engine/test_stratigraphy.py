@@ -35,7 +35,7 @@ def test_weak_lower_interval_has_reduced_friction_and_density(tmp_path):
     assert params["weak_interval"] == "lower" and params["weak_portion"] == 25 and params["weak_elements"] == weak.sum()
     # the post-processor draws exactly these elements semi-transparent
     inc = cdem_post.open(tmp_path / "w", use_store=False)[0]
-    np.testing.assert_array_equal(weak_mask(inc, params), weak)
+    np.testing.assert_array_equal(weak_mask(inc, params), s.state.by_identity(weak))
 
 
 def test_weak_bonded_interval_scales_the_breaking_strain(tmp_path):
@@ -73,8 +73,15 @@ def test_bonded_flexural_slip_bonds_only_within_layers(tmp_path):
     bonded = slots & ((s.state.flags & 2) != 0)
     i, k = np.nonzero(bonded)
     j = s.state.nb[i, k]
-    assert i.size > 50
+    assert i.size > 20
     assert (s.state.layer[i] == s.state.layer[j]).all()
+    # exactly the free pairs touching (within 0.1 %) inside a layer are bonded, none across layers
+    st = s.state
+    jj = np.where(slots, st.nb, 0)
+    d = np.hypot(st.x[jj] - st.x[:, None], st.y[jj] - st.y[:, None])
+    touching = slots & (d <= (st.radius[:, None] + st.radius[jj]) * (1 + 1e-3)) & ~st.wall[:, None] & ~st.wall[jj]
+    np.testing.assert_array_equal(bonded, touching & (st.layer[jj] == st.layer[:, None]))
+    assert (touching & (st.layer[jj] != st.layer[:, None])).sum() > 5  # there were pairs across layers to leave
 
 
 def test_overburden_forces_sum_to_pressure_times_surface_length():

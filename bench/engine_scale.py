@@ -1,0 +1,82 @@
+"""Engine scale: packing time from a cold cache and the rate per element at 10k, 40k and 130k elements.
+
+The set-up is the normal-fault scenario in cdem's largest box height, 7.5 units of 1000 m with half
+radii (25-62.5 m), 7.6, 30.4 and 100 units wide (about 10,000, 40,000 and 131,000 elements; the
+last is cdem's largest box). For each: the assembly is packed in a temporary ``CDEM_CACHE_DIR``
+(a cold cache, timed), the run is set up, 10 steps warm the kernels, then equilibration: its first
+1,000 steps are the set-up's rebound (the pile, cut at the assembly's height, expands; the fastest
+elements make the Verlet list be rebuilt almost every step, more often the larger the model, since
+one fast element anywhere rebuilds it), timed on their own; after 2,000 more steps, 2,000 steps
+are timed as the rate (the run's steady rate, which is most of any run's steps). The rate is elements × steps / s;
+the sizes' rates are measured on one machine in one process, so their ratio is what to compare
+between machines and sessions.
+
+Last lines: ``pack_s_130k: X`` (seconds to pack the largest box) and ``rate_ratio_130k_vs_10k: X``
+(the per-element steady rate at 130k over that at 10k; the line before gives the rebound's ratio).
+
+    python bench/engine_scale.py [--steps 2000] [--threads 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))
+
+import cdem_post.shared.threads  # noqa: E402,F401
+
+SIZES = {"10k": 7.6, "40k": 30.4, "130k": 100.0}  # widths (units) at a height of 7.5 units
+REBOUND_STEPS = 1000
+
+
+def measure(width: float, steps: int, folder: str) -> tuple[float, int, float, float]:
+    """(packing seconds, elements, element-steps per second of the rebound and of the steady
+    steps) of the set-up ``width`` units wide."""
+    from cdem_engine.runtime import read_runtime
+    from cdem_engine.simulation import Simulation
+
+    keys = ["boundary=normal-fault", f"width={width}", "height=7.5", "half_radii=true", "equilibration_time=100",
+            "total_time=200", "display_interval=5"]
+    sim = Simulation(read_runtime(None, keys), folder)
+    t = time.perf_counter()
+    sim.initialise(write=False, progress=False)
+    pack_s = time.perf_counter() - t
+    sim.advance(10, False)  # load the compiled kernels
+    t = time.perf_counter()
+    sim.advance(REBOUND_STEPS, False)
+    rebound = sim.state.n * REBOUND_STEPS / (time.perf_counter() - t)
+    sim.advance(2 * REBOUND_STEPS, False)
+    t = time.perf_counter()
+    sim.advance(steps, False)
+    return pack_s, sim.state.n, rebound, sim.state.n * steps / (time.perf_counter() - t)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=2000, help="steps timed for the steady rate (default 2000)")
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    import numba
+
+    numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="cdem-scale-") as tmp:
+        os.environ["CDEM_CACHE_DIR"] = os.path.join(tmp, "cache")  # cold: every size packed here
+        for tag, width in SIZES.items():
+            pack_s, n, rebound, rate = measure(width, args.steps, os.path.join(tmp, tag))
+            results[tag] = (pack_s, n, rebound, rate)
+            print(f"{tag:>5}: {width:g} x 7.5 units, half radii: {n:,} elements, packed in {pack_s:.1f} s (cold "
+                  f"cache); {args.steps} steps at {rate / 1e6:.2f} M element-steps/s (the first {REBOUND_STEPS}, "
+                  f"the rebound: {rebound / 1e6:.2f})", flush=True)
+    print(f"rebound_rate_ratio_130k_vs_10k: {results['130k'][2] / results['10k'][2]:.2f}")
+    print(f"pack_s_130k: {results['130k'][0]:.1f}")
+    print(f"rate_ratio_130k_vs_10k: {results['130k'][3] / results['10k'][3]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
