@@ -34,6 +34,12 @@ def test_default_assembly_is_as_dense_as_the_papers():
     d = np.hypot(*(np.column_stack([x, y])[pairs[:, 0]] - np.column_stack([x, y])[pairs[:, 1]]).T)
     overlap = (r[pairs[:, 0]] + r[pairs[:, 1]] - d) / (r[pairs[:, 0]] + r[pairs[:, 1]])
     assert overlap.max() < 0.2 and np.median(overlap[overlap > 0]) < 0.03
+    # packing v3 (a tenth of Eq. 5's damping, <= 12,000 steps) against v2 (Eq. 5's damping, 40,000 steps) on
+    # this box and seed: 2,097 free elements and 4.79 contacts per element; within 1 % and 0.1
+    assert abs(x.size - 2097) <= 21
+    touching = np.count_nonzero(overlap > 0)
+    assert abs(2 * touching / x.size - 4.79) < 0.1
+    np.testing.assert_allclose(counts / x.size, [0.344, 0.365, 0.132, 0.158], atol=0.01)
 
 
 def test_a_cohesive_block_without_first_slip_does_not_stand_taller_than_its_critical_height(tmp_path):
