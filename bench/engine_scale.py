@@ -7,9 +7,9 @@ last is cdem's largest box). For each: the assembly is packed in a temporary ``C
 1,000 steps are the set-up's rebound (the pile, cut at the assembly's height, expands; the fastest
 elements make the Verlet list be rebuilt almost every step, more often the larger the model, since
 one fast element anywhere rebuilds it), timed on their own; after 2,000 more steps, 2,000 steps
-are timed as the rate (the run's steady rate, which is most of any run's steps). The rate is elements × steps / s;
-the sizes' rates are measured on one machine in one process, so their ratio is what to compare
-between machines and sessions.
+are timed as the rate (the run's steady rate, which is most of any run's steps). The rate is
+elements × steps / s; the sizes' rates are measured on one machine in one process, so their ratio
+is what to compare between machines and sessions.
 
 Last lines: ``pack_s_130k: X`` (seconds to pack the largest box) and ``rate_ratio_130k_vs_10k: X``
 (the per-element steady rate at 130k over that at 10k; the line before gives the rebound's ratio).

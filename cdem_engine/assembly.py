@@ -154,8 +154,10 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
         if mid:  # a rebuild overflowed: wider lists, then finish the step
             state.grow(int(most) + 4)
             state.rebuild()
-        elif done % chunk == 0 and np.max(np.hypot(state.vx[:nf], state.vy[:nf])) < rest:
-            break
+        elif done % chunk == 0:  # at rest? (the free elements by mask: the rows are renumbered)
+            free = ~state.wall
+            if np.max(np.hypot(state.vx[free], state.vy[free])) < rest:
+                break
     return state.by_identity(state.x)[:nf], state.by_identity(state.y)[:nf]
 
 

@@ -37,7 +37,7 @@ class Field:
     doc: str
 
 
-#: the per-element fields; all but ``weak`` are the kernels' :class:`Elements`
+#: the per-element fields; all but ``weak`` and ``ident`` are the kernels' :class:`Elements`
 ELEMENT_FIELDS: dict[str, Field] = {
     "x": Field(np.float64, None, "centre x (m)"),
     "y": Field(np.float64, None, "centre y (m), up positive"),
