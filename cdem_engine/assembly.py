@@ -28,6 +28,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from cdem_engine.constants import DAMPING_PER_RADIUS, KN_PER_RADIUS, RADIUS_FRACTIONS
+from cdem_engine.records import LAW_ADDITIVE, material
 from cdem_post.shared.cells import morton_order
 from cdem_post.shared.runfolder import atomic_write
 from cdem_post.errors import CdemInputError
@@ -139,14 +140,14 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
                        inv_mass=np.where(wall, 0.0, 1.0 / (density * np.pi * radius ** 2))), K=16,
                   margin=SETTLE_MARGIN * rw)
     state.rebuild()
-    material = (kn, kn, 0.0, 0.0, kernels.MODEL_FRICTIONAL, 0.0, False, False, kernels.LAW_ADDITIVE, 0.0)
+    frictionless = material(kn=kn, ks=kn, law=LAW_ADDITIVE)  # packing: no friction, no cohesion
     walls = (np.zeros(1),) * 4  # friction, cohesion and velocity of the one (resting) wall group
     motion = (damping, 0.0, -gravity, dt)
     rest = 1e-4 * rw if rest_speed is None else rest_speed
     done, mid = 0, False
     while done < max_steps:
         k, most = kernels.run_steps(chunk - (done % chunk), mid, state.elements(), state.contacts(), state.spare(),
-                                    material, walls, motion, state.margin, False)
+                                    frictionless, walls, motion, state.margin, False)
         done += k
         if bar is not None:
             bar.update(k)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from cdem_engine.records import LAW_CODES, MODEL_CODES, Material, material
 from cdem_engine.runtime import Parameters
 
 RADII_UNITS = (0.05, 0.075, 0.1, 0.125)
@@ -50,7 +51,10 @@ class Derived:
     width_m: float
     height_m: float
     eq5_constants: bool
+    cohesion_reference_radius_m: float | None  # R_ref with cohesion_size = contact, else None
     cohesion_per_size_per_m: float  # 1 / (2 R_ref) with cohesion_size = contact, else 0 (kernels.contact_forces)
+    base_friction: float  # the base's friction coefficient: base_friction, else wall_friction
+    base_cohesion_n: float  # the base's cohesion (N): base_cohesion, else wall_cohesion
 
 
 def derive(p: Parameters) -> Derived:
@@ -63,12 +67,23 @@ def derive(p: Parameters) -> Derived:
     kn = r_avg * KN_PER_RADIUS if eq5 else KN_TABLE1
     dt = 0.25 * math.sqrt(min_mass / kn)
     damping = r_avg * DAMPING_PER_RADIUS if eq5 else dt * DAMPING_PER_DT
+    r_ref = reference_radius_m(p.unit_scaling) if p.cohesion_size == "contact" else None
     return Derived(radii_m=radii, average_radius_m=r_avg, max_radius_m=radii[-1], min_mass_kg=min_mass,
                    kn_n_per_m=kn, ks_n_per_m=kn, damping_ns_per_m=damping, dt_s=dt,
                    steps_total=int(round(p.total_time / dt)), steps_equilibration=int(round(p.equilibration_time / dt)),
                    boundary_velocity_m_per_s=BOUNDARY_ACCELERATION * dt, width_m=p.width * p.unit_scaling,
                    height_m=p.height * p.unit_scaling, eq5_constants=eq5,
-                   cohesion_per_size_per_m=0.5 / reference_radius_m(p.unit_scaling) if p.cohesion_size == "contact" else 0.0)
+                   cohesion_reference_radius_m=r_ref, cohesion_per_size_per_m=0.5 / r_ref if r_ref else 0.0,
+                   base_friction=p.wall_friction if p.base_friction is None else p.base_friction,
+                   base_cohesion_n=p.wall_cohesion if p.base_cohesion is None else p.base_cohesion)
+
+
+def contact_material(p: Parameters, d: Derived) -> Material:
+    """The kernels' contact law constants of a run (:class:`cdem_engine.records.Material`)."""
+    return material(kn=d.kn_n_per_m, ks=d.ks_n_per_m, friction=p.friction, cohesion=p.cohesion,
+                    model=MODEL_CODES[p.material], breaking_strain=p.breaking_strain, first_slip=p.first_slip,
+                    flexural_slip=p.flexural_slip, law=LAW_CODES[p.cohesion_law],
+                    cohesion_per_size=d.cohesion_per_size_per_m)
 
 
 def reference_radius_m(unit_scaling: float) -> float:

@@ -55,17 +55,12 @@ from llvmlite import ir
 from numba import njit, prange
 from numba.core.extending import intrinsic
 
+from cdem_engine.records import (LAW_ADDITIVE, LAW_LITERAL, LAW_TENSILE_BOND, MODEL_BONDED,  # noqa: F401
+                                 LAW_NORMAL, LAW_TENSILE_NORMAL, MODEL_FRICTIONAL)
 from cdem_post.shared.cells import cell_list, masked_bounds
 
 FLAG_COHESION = np.int8(1)
 FLAG_BOND = np.int8(2)
-MODEL_FRICTIONAL = 0
-MODEL_BONDED = 1
-LAW_ADDITIVE = 0
-LAW_NORMAL = 1
-LAW_LITERAL = 2
-LAW_TENSILE_BOND = 3
-LAW_TENSILE_NORMAL = 4
 _THREAD_BLOCKS = 64  # the parallel loops' share-out: chunks of consecutive elements
 _NEWTON_BLOCKS = 8  # at least; doubled while each block would still hold >= _NEWTON_MIN_SIZE elements
 _NEWTON_MIN_SIZE = 4096
@@ -191,17 +186,19 @@ def contact_forces(e, c, material, walls, dt, want_stress):
     """Contact forces (``e.fx, e.fy``) on every active non-wall element of ``e`` over the list ``c``
     (and its average stress ``e.sxx, e.syy, e.sxy`` when asked).
 
-    ``material`` = (kn, ks, mu, c0, model, r0, first_slip, flexural_slip, law, c_per_size): spring
-    constants (N/m), the element–element friction coefficient and cohesion (N), the model code,
-    breaking strain r0, flexural slip (contacts between elements of different layers carry no
-    tangential force), the cohesion law (module docstring) and, when > 0, the cohesion's scaling with
-    the contact's size: an element–element contact's cohesion is ``c0 × (ri + rj) × c_per_size``
-    (``c_per_size`` = 1 / (2 R_ref), 1/m; 0: every contact has c0).
+    ``material``, a :class:`cdem_engine.records.Material`: spring constants (N/m), the element–element
+    friction coefficient and cohesion (N), the model code, breaking strain r0, flexural slip (contacts
+    between elements of different layers carry no tangential force), the cohesion law (module
+    docstring) and, when > 0, the cohesion's scaling with the contact's size: an element–element
+    contact's cohesion is ``c0 × (ri + rj) × cohesion_per_size`` (1 / (2 R_ref), 1/m; 0: every
+    contact has c0).
     Element–wall contacts take the friction and cohesion of the wall's group (``walls`` = (group_mu,
     group_c, group_vx, group_vy)). Stress (Pa, compression positive): ``σ = −(1/πr²) Σ f ⊗ l``
     with l = r n.
     """
-    kn, ks, mu_ee, c_ee, model, r0, first_slip, flexural, law, c_per_size = material
+    kn, ks, mu_ee, c_ee = material.kn, material.ks, material.friction, material.cohesion
+    model, r0, first_slip, flexural = material.model, material.breaking_strain, material.first_slip, material.flexural_slip
+    law, c_per_size = material.law, material.cohesion_per_size
     group_mu, group_c = walls[0], walls[1]
     x, y, vx, vy, radius, active, wall = e.x, e.y, e.vx, e.vy, e.radius, e.active, e.wall
     group, layer, mu_scale, strength_scale = e.group, e.layer, e.mu_scale, e.strength_scale

@@ -15,10 +15,11 @@ import os
 import re
 from dataclasses import asdict, dataclass, fields
 
+from cdem_engine.records import LAW_CODES, MODEL_CODES
 from cdem_post.errors import CdemInputError
 
-MATERIALS = ("frictional-cohesive", "bonded")
-COHESION_LAWS = ("additive", "normal", "literal", "tensile-bond", "tensile-normal")
+MATERIALS = tuple(MODEL_CODES)
+COHESION_LAWS = tuple(LAW_CODES)
 COHESION_SIZES = ("fixed", "contact")
 BOUNDARIES = ("normal-fault", "reverse-fault", "caldera", "piston", "detachment", "repose-collapse", "biaxial")
 SIDES = ("left", "right", "both")

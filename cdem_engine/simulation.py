@@ -44,10 +44,10 @@ from cdem_post.shared.progress import progress as progress_report
 from cdem_engine import kernels
 from cdem_engine.assembly import layers_of, packed_assembly, stratigraphy, write_assembly
 from cdem_engine.boundaries import make_boundary
-from cdem_engine.constants import Derived, derive, reference_radius_m
+from cdem_engine.constants import Derived, contact_material, derive
 from cdem_engine.processes import (SEDIMENT_INCREMENTS, UPDATE_CHUNK, LostElements, Sedimentation, cement,
                                    chunk_operations)
-from cdem_engine.runtime import COHESION_LAWS, Parameters, format_runtime
+from cdem_engine.runtime import Parameters, format_runtime
 from cdem_engine.state import State
 from cdem_post.errors import CdemInputError
 from cdem_post.shared import runfolder
@@ -76,6 +76,7 @@ class Simulation:
     def __init__(self, params: Parameters, folder: str | os.PathLike):
         self.params = params
         self.derived: Derived = derive(params)
+        self.material = contact_material(params, self.derived)
         self.folder = os.fspath(folder)
         self.boundary = make_boundary(params, self.derived)
         self.stress = params.calculate_stress or self.boundary.records_stress
@@ -160,25 +161,17 @@ class Simulation:
         self.state.rebuild()
         self.step = 0
         self.number = 0
-        base_mu = p.base_friction if p.base_friction is not None else p.wall_friction
-        base_c = p.base_cohesion if p.base_cohesion is not None else p.wall_cohesion
-        self.group_mu = np.array([base_mu if g.is_base else p.wall_friction for g in self.boundary.groups])
-        self.group_c = np.array([base_c if g.is_base else p.wall_cohesion for g in self.boundary.groups])
+        self.group_mu = np.array([d.base_friction if g.is_base else p.wall_friction for g in self.boundary.groups])
+        self.group_c = np.array([d.base_cohesion_n if g.is_base else p.wall_cohesion for g in self.boundary.groups])
         self._forces_now()
         if write:
             self.write_start_files()
             self.write_increment()
 
-    def _material(self):
-        p, d = self.params, self.derived
-        model = kernels.MODEL_BONDED if p.material == "bonded" else kernels.MODEL_FRICTIONAL
-        return (d.kn_n_per_m, d.ks_n_per_m, p.friction, p.cohesion, model, p.breaking_strain, p.first_slip,
-                p.flexural_slip, COHESION_LAWS.index(p.cohesion_law), d.cohesion_per_size_per_m)
-
     def _forces_now(self, stress: bool = False):
         s = self.state
         at_rest = np.zeros(len(self.boundary.groups))
-        kernels.contact_forces(s.elements(), s.contacts(), self._material(),
+        kernels.contact_forces(s.elements(), s.contacts(), self.material,
                                (self.group_mu, self.group_c, at_rest, at_rest), 0.0, stress)
 
     # -- phases ------------------------------------------------------------------------------
@@ -232,13 +225,12 @@ class Simulation:
             "equilibration_increment": 1, "boundary_displacement_total_m": total, "axial_strain_total": None,
             "material": p.material, "friction": p.friction, "cohesion": p.cohesion, "first_slip": p.first_slip,
             "breaking_strain": p.breaking_strain, "wall_friction": p.wall_friction, "wall_cohesion": p.wall_cohesion,
-            "base_friction": p.base_friction if p.base_friction is not None else p.wall_friction,
-            "base_cohesion": p.base_cohesion if p.base_cohesion is not None else p.wall_cohesion,
+            "base_friction": d.base_friction, "base_cohesion": d.base_cohesion_n,
             "boundary": p.boundary, "fault_dip": p.fault_dip, "fault_position": p.fault_position,
             "listric": p.listric, "fault_file": p.fault_file,
             "inversion_at": p.inversion_at, "confining_pressure": p.confining_pressure,
             "loading_axis": None, "cohesion_law": p.cohesion_law, "cohesion_size": p.cohesion_size,
-            "cohesion_reference_radius_m": reference_radius_m(p.unit_scaling) if p.cohesion_size == "contact" else None,
+            "cohesion_reference_radius_m": d.cohesion_reference_radius_m,
             "calculate_stress": self.stress, "wall_groups": ", ".join(self.group_names),
             "verlet_skin_m": s.margin, "assembly_source": self.assembly_source,
             "equilibration_time_s": p.equilibration_time, "total_time_s": self.steps_run * d.dt_s,
@@ -327,7 +319,7 @@ class Simulation:
         motion = (d.damping_ns_per_m, 0.0, -self.params.gravity, d.dt_s)
         done, mid = 0, False
         while done < nsteps:
-            k, most = kernels.run_steps(nsteps - done, mid, s.elements(), s.contacts(), s.spare(), self._material(),
+            k, most = kernels.run_steps(nsteps - done, mid, s.elements(), s.contacts(), s.spare(), self.material,
                                         walls, motion, s.margin, stress_at_end)
             done += k
             if most:  # a rebuild overflowed K inside the step `done`: grow, rebuild, finish that step

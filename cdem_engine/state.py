@@ -11,10 +11,8 @@ random runs three times faster at 120,000 elements); :meth:`State.by_identity` g
 identity order, as the files and the checkpoint's readers see it. Units: metres, seconds, newtons
 per metre of thickness, kilograms per metre, pascals.
 
-The kernels take the arrays in two numba structrefs, :class:`Elements` and :class:`Contacts`
-(fields by name, a handful of arguments instead of thirty). Not tuples: numba 0.68 loses the writes
-a ``prange`` loop makes to arrays unpacked from a tuple argument (tests/engine/test_state.py shows
-it, and that the structrefs keep them).
+The kernels take the arrays in two numba structrefs (:mod:`cdem_engine.records`), :class:`Elements`
+and :class:`Contacts`: fields by name, a handful of arguments instead of thirty.
 """
 
 from __future__ import annotations
@@ -22,9 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba.core import types
-from numba.experimental import structref
 
+from cdem_engine.records import record_type
 from cdem_post.shared.cells import morton_order
 
 
@@ -76,22 +73,9 @@ CONTACT_FIELDS: dict[str, tuple[type, object, bool]] = {  # dtype, fill, one slo
 _OLD_NAMES = {"fx_ext": "ex", "fy_ext": "ey"}  # in checkpoints written by 0.2.0
 
 
-def _unliteral_fields(self, fields):
-    return tuple((name, types.unliteral(typ)) for name, typ in fields)
-
-
-def _structref(name: str, fields, doc: str):
-    """A numba structref type and its Python proxy with these fields (arrays, by name)."""
-    typ = structref.register(type(name + "Type", (types.StructRef,),
-                                  {"preprocess_fields": _unliteral_fields, "__module__": __name__}))
-    proxy = type(name, (structref.StructRefProxy,), {"__doc__": doc, "__module__": __name__})
-    structref.define_proxy(proxy, typ, list(fields))
-    return typ, proxy
-
-
-ElementsType, Elements = _structref("Elements", KERNEL_ELEMENTS,
+ElementsType, Elements = record_type("Elements", KERNEL_ELEMENTS,
                                     "The per-element arrays the kernels take (KERNEL_ELEMENTS, by name).")
-ContactsType, Contacts = _structref("Contacts", CONTACT_FIELDS, "A Verlet list with its history (CONTACT_FIELDS).")
+ContactsType, Contacts = record_type("Contacts", CONTACT_FIELDS, "A Verlet list with its history (CONTACT_FIELDS).")
 
 
 class State:

@@ -158,14 +158,13 @@ def task_status(folder: str) -> str:
 
 def run_one(base: str | None, settings: tuple[str, ...], folder: str, threads: int) -> dict:
     """One run as a Dask task: fresh, or resumed from its checkpoint. Never raises for a bad run."""
-    import numba
-
     from cdem_engine.runtime import read_runtime
     from cdem_engine.simulation import Simulation
+    from cdem_post.shared.threads import use_threads
 
     t = time.perf_counter()
     try:
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        use_threads(threads)
         params = read_runtime(base, list(settings))
         resume = task_status(folder) == "partial"
         if not resume and os.path.isdir(folder):  # a failed or empty earlier attempt: start clean

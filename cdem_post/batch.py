@@ -45,7 +45,9 @@ def analysis_task(run_path: str, analysis: str, index: int | None, reference="to
     import cdem_post
     from cdem_post import analysis as an
     from cdem_post.export import write_csv
+    from cdem_post.shared.threads import use_threads
 
+    use_threads(1)  # a worker of make_client's cluster runs one task at a time on one core
     run = cdem_post.open(run_path)
     if analysis == "report":
         from cdem_post.report import make_report

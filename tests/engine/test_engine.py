@@ -262,13 +262,13 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path):
     margin = 100.0 * sim.state.margin  # a skin wide enough that no rebuild falls inside the steps
     copy = copy_module.deepcopy(sim.state)
     x0 = sim.state.x.copy()
-    done, most = kernels.run_steps(7, False, copy.elements(), copy.contacts(), copy.spare(), sim._material(), walls,
+    done, most = kernels.run_steps(7, False, copy.elements(), copy.contacts(), copy.spare(), sim.material, walls,
                                    motion, margin, False)
     assert (done, most) == (7, 0)
     e, c = sim.state.elements(), sim.state.contacts()
     for _ in range(7):
         kernels.kick_drift(e, walls, motion, 1, True)
-        kernels.contact_forces(e, c, sim._material(), walls, d.dt_s, False)
+        kernels.contact_forces(e, c, sim.material, walls, d.dt_s, False)
         kernels.kick_drift(e, walls, motion, 1, False)
     for name in ("x", "y", "vx", "vy", "fx", "fy", "xs", "flags"):
         assert getattr(copy, name).tobytes() == getattr(sim.state, name).tobytes(), name

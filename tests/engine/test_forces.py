@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from cdem_engine import kernels
+from cdem_engine.records import material
 from cdem_engine.state import KERNEL_ELEMENTS, Contacts, Elements
 
 KN = 1.0e9
@@ -21,7 +22,8 @@ def pair(x2=1.9, y2=0.0, r=1.0, wall2=False, model=kernels.MODEL_FRICTIONAL, mu=
          "nb": np.array([[1, -1], [0, -1]], np.int32), "nbn": np.array([1, 1], np.int32), "xs": np.zeros((2, 2)),
          "flags": np.zeros((2, 2), np.int8), "fx": np.zeros(2), "fy": np.zeros(2), "sxx": np.zeros(2),
          "syy": np.zeros(2), "sxy": np.zeros(2)}
-    s["material"] = (KN, KS, mu, c0, model, r0, first_slip, flexural, law, 0.0)
+    s["material"] = dict(kn=KN, ks=KS, friction=mu, cohesion=c0, model=model, breaking_strain=r0,
+                         first_slip=first_slip, flexural_slip=flexural, law=law)
     s["layer"] = np.array(layers, np.int64)
     s["group_mu"] = np.array([group_mu])
     s["group_c"] = np.array([group_c])
@@ -36,8 +38,8 @@ def elements(s):
 
 def forces(s, dt=0.0, stress=False):
     walls = (s["group_mu"], s["group_c"], np.zeros(1), np.zeros(1))
-    kernels.contact_forces(elements(s), Contacts(s["nb"], s["nbn"], s["xs"], s["flags"]), s["material"], walls, dt,
-                           stress)
+    kernels.contact_forces(elements(s), Contacts(s["nb"], s["nbn"], s["xs"], s["flags"]), material(**s["material"]),
+                           walls, dt, stress)
     return s["fx"].copy(), s["fy"].copy()
 
 
@@ -87,7 +89,7 @@ def test_coulomb_limit_with_cohesion_acting_with_the_normal_force(c0):
 def test_cohesion_scaled_with_the_contact_size(r):
     # cohesion_size = contact: C0 x (ri + rj) x c_per_size; c_per_size = 1 / (2 R_ref), here R_ref = 1 m
     s = pair(x2=2 * r - 0.1, r=r, mu=0.5, c0=3e7)
-    s["material"] = s["material"][:-1] + (0.5,)
+    s["material"]["cohesion_per_size"] = 0.5
     s["flags"][:, 0] = kernels.FLAG_COHESION
     assert slide(s) == pytest.approx(0.5 * (KN * 0.1 + 3e7 * r))
 
@@ -225,7 +227,7 @@ def test_lost_contacts_between_engaged_ones_are_reset_and_the_rest_kept():
                  wall=np.zeros(n, bool), group=np.full(n, -1, np.int32), mu_scale=np.ones(n),
                  strength_scale=np.ones(n), layer=np.ones(n, np.int64), fx=np.zeros(n), fy=np.zeros(n),
                  sxx=np.zeros(n), syy=np.zeros(n), sxy=np.zeros(n))
-        s["material"] = (KN, KS, 0.5, 3e7, kernels.MODEL_FRICTIONAL, 0.01, True, False, kernels.LAW_NORMAL, 0.0)
+        s["material"].update(friction=0.5, cohesion=3e7)
         s["nb"] = np.full((n, 4), -1, np.int32)
         s["nb"][0, :len(listed)] = listed
         s["nbn"] = np.array([len(listed), 0, 0, 0, 0], np.int32)

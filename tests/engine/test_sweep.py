@@ -66,6 +66,23 @@ def test_a_failing_run_is_recorded_and_the_others_finish(tmp_path, client):
     assert (tmp_path / "out" / "w1" / "run_failed.txt").exists()
 
 
+def test_the_sweep_command_in_a_plain_shell(tmp_path):
+    """``cdem-engine sweep`` as a user starts it: a fresh process whose environment has no NUMBA_NUM_THREADS
+    (the Dask workers get theirs after numba is imported; every run failed on that before)."""
+    import subprocess
+    import sys
+
+    sweep = sweep_file(tmp_path, "friction = [0.2, 0.4]\n", name="name = \"f{friction}\"\n")
+    env = {"PATH": os.path.dirname(sys.executable) + os.pathsep + "/usr/bin:/bin", "HOME": str(tmp_path),
+           "CDEM_CACHE_DIR": os.environ["CDEM_CACHE_DIR"]}
+    out = subprocess.run(["cdem-engine", "sweep", str(sweep), "--out", str(tmp_path / "out"), "--workers", "2"],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    table = pd.read_csv(tmp_path / "out" / "sweep.csv")
+    assert list(table["status"]) == ["done", "done"], table["error"].tolist()
+    assert out.stdout.strip() == str(tmp_path / "out" / "sweep.csv")
+
+
 def test_zip_and_range_sweeps():
     import tempfile
     from pathlib import Path

@@ -1,0 +1,68 @@
+"""The records the kernels take, fields by name: numba structrefs (the element and contact arrays are
+declared in :mod:`cdem_engine.state`; the contact law's constants here, in :class:`Material`).
+
+A structref, not a tuple: a tuple's slots are remembered by their order (a material tuple that grew a
+tenth slot broke a bench that built nine), and numba 0.68 loses the writes a ``prange`` loop makes to
+arrays unpacked from a tuple argument (tests/engine/test_state.py).
+"""
+
+from __future__ import annotations
+
+from numba.core import types
+from numba.experimental import structref
+
+#: the contact models (BRIEF §3), by their runtime names
+MODEL_CODES = {"frictional-cohesive": 0, "bonded": 1}
+MODEL_FRICTIONAL = MODEL_CODES["frictional-cohesive"]
+MODEL_BONDED = MODEL_CODES["bonded"]
+#: how C0 enters a frictional-cohesive contact (kernels module docstring), by their runtime names
+LAW_CODES = {"additive": 0, "normal": 1, "literal": 2, "tensile-bond": 3, "tensile-normal": 4}
+LAW_ADDITIVE = LAW_CODES["additive"]
+LAW_NORMAL = LAW_CODES["normal"]
+LAW_LITERAL = LAW_CODES["literal"]
+LAW_TENSILE_BOND = LAW_CODES["tensile-bond"]
+LAW_TENSILE_NORMAL = LAW_CODES["tensile-normal"]
+
+
+def _unliteral_fields(self, fields):
+    return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+def record_type(name: str, fields, doc: str):
+    """A numba structref type and its Python proxy with these fields, by name."""
+    typ = structref.register(type(name + "Type", (types.StructRef,),
+                                  {"preprocess_fields": _unliteral_fields, "__module__": __name__}))
+    proxy = type(name, (structref.StructRefProxy,), {"__doc__": doc, "__module__": __name__})
+    structref.define_proxy(proxy, typ, list(fields))
+    return typ, proxy
+
+
+#: the contact law's constants: name -> (Python type, default, meaning with units)
+MATERIAL_FIELDS: dict[str, tuple[type, object, str]] = {
+    "kn": (float, None, "normal spring constant (N/m)"),
+    "ks": (float, None, "tangential spring constant (N/m)"),
+    "friction": (float, 0.0, "element-element friction coefficient"),
+    "cohesion": (float, 0.0, "element-element cohesion C0 (N)"),
+    "model": (int, MODEL_FRICTIONAL, "contact model code (MODEL_CODES)"),
+    "breaking_strain": (float, 0.0, "bond breaking strain r0 (bonded model)"),
+    "first_slip": (bool, False, "cohesion lost at the first slip (else at the first separation)"),
+    "flexural_slip": (bool, False, "contacts between elements of different layers carry no tangential force"),
+    "law": (int, LAW_NORMAL, "cohesion law code (LAW_CODES)"),
+    "cohesion_per_size": (float, 0.0, "when > 0, a contact's C0 is cohesion x (ri + rj) x this (1/m); "
+                                      "0: every contact has C0"),
+}
+MaterialType, Material = record_type("Material", MATERIAL_FIELDS, "The contact law's constants (MATERIAL_FIELDS).")
+
+
+def material(**values) -> Material:
+    """The kernels' :class:`Material` from its fields by name (MATERIAL_FIELDS; those with a default may be
+    left out). Every value is cast to its field's type, so one compiled kernel serves every material."""
+    unknown = set(values) - set(MATERIAL_FIELDS)
+    if unknown:
+        raise TypeError(f"material(): unknown fields {sorted(unknown)}; the fields are {list(MATERIAL_FIELDS)}")
+    args = []
+    for name, (kind, default, _) in MATERIAL_FIELDS.items():
+        if name not in values and default is None:
+            raise TypeError(f"material(): {name} is needed")
+        args.append(kind(values.get(name, default)))
+    return Material(*args)
