@@ -14,7 +14,7 @@ is what to compare between machines and sessions.
 Last lines: ``pack_s_130k: X`` (seconds to pack the largest box) and ``rate_ratio_130k_vs_10k: X``
 (the per-element steady rate at 130k over that at 10k; the line before gives the rebound's ratio).
 
-    python bench/engine_scale.py [--steps 2000] [--threads 2]
+    python bench/engine_scale.py [--steps 2000] [--threads 2] [--quick]
 """
 
 from __future__ import annotations
@@ -31,16 +31,18 @@ sys.path.insert(0, os.path.dirname(HERE))
 import cdem_post.shared.threads  # noqa: E402,F401
 
 SIZES = {"10k": 7.6, "40k": 30.4, "130k": 100.0}  # widths (units) at a height of 7.5 units
+QUICK_SIZES = {"10k": 2.0, "40k": 3.0, "130k": 4.0}  # --quick: widths at a height of 1.5 units
 REBOUND_STEPS = 1000
 
 
-def measure(width: float, steps: int, folder: str) -> tuple[float, int, float, float]:
+def measure(width: float, steps: int, folder: str, height: float = 7.5,
+            rebound_steps: int = REBOUND_STEPS) -> tuple[float, int, float, float]:
     """(packing seconds, elements, element-steps per second of the rebound and of the steady
     steps) of the set-up ``width`` units wide."""
     from cdem_engine.runtime import read_runtime
     from cdem_engine.simulation import Simulation
 
-    keys = ["boundary=normal-fault", f"width={width}", "height=7.5", "half_radii=true", "equilibration_time=100",
+    keys = ["boundary=normal-fault", f"width={width}", f"height={height}", "half_radii=true", "equilibration_time=100",
             "total_time=200", "display_interval=5"]
     sim = Simulation(read_runtime(None, keys), folder)
     t = time.perf_counter()
@@ -48,9 +50,9 @@ def measure(width: float, steps: int, folder: str) -> tuple[float, int, float, f
     pack_s = time.perf_counter() - t
     sim.advance(10, False)  # load the compiled kernels
     t = time.perf_counter()
-    sim.advance(REBOUND_STEPS, False)
-    rebound = sim.state.n * REBOUND_STEPS / (time.perf_counter() - t)
-    sim.advance(2 * REBOUND_STEPS, False)
+    sim.advance(rebound_steps, False)
+    rebound = sim.state.n * rebound_steps / (time.perf_counter() - t)
+    sim.advance(2 * rebound_steps, False)
     t = time.perf_counter()
     sim.advance(steps, False)
     return pack_s, sim.state.n, rebound, sim.state.n * steps / (time.perf_counter() - t)
@@ -60,18 +62,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2000, help="steps timed for the steady rate (default 2000)")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so that the bench cannot rot")
     args = ap.parse_args()
-    import numba
+    from cdem_post.shared.threads import use_threads
 
-    numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+    use_threads(args.threads)
+    sizes, height, rebound_steps = (QUICK_SIZES, 1.5, 50) if args.quick else (SIZES, 7.5, REBOUND_STEPS)
+    steps = 50 if args.quick else args.steps
     results = {}
     with tempfile.TemporaryDirectory(prefix="cdem-scale-") as tmp:
         os.environ["CDEM_CACHE_DIR"] = os.path.join(tmp, "cache")  # cold: every size packed here
-        for tag, width in SIZES.items():
-            pack_s, n, rebound, rate = measure(width, args.steps, os.path.join(tmp, tag))
+        for tag, width in sizes.items():
+            pack_s, n, rebound, rate = measure(width, steps, os.path.join(tmp, tag), height, rebound_steps)
             results[tag] = (pack_s, n, rebound, rate)
-            print(f"{tag:>5}: {width:g} x 7.5 units, half radii: {n:,} elements, packed in {pack_s:.1f} s (cold "
-                  f"cache); {args.steps} steps at {rate / 1e6:.2f} M element-steps/s (the first {REBOUND_STEPS}, "
+            print(f"{tag:>5}: {width:g} x {height:g} units, half radii: {n:,} elements, packed in {pack_s:.1f} s (cold "
+                  f"cache); {steps} steps at {rate / 1e6:.2f} M element-steps/s (the first {rebound_steps}, "
                   f"the rebound: {rebound / 1e6:.2f})", flush=True)
     print(f"rebound_rate_ratio_130k_vs_10k: {results['130k'][2] / results['10k'][2]:.2f}")
     print(f"pack_s_130k: {results['130k'][0]:.1f}")

@@ -16,7 +16,10 @@
    Our rows are renumbered in Morton order at the neighbour list's first build (the State does it),
    as LAMMPS sorts its atoms spatially.
 
-    python bench/engine_vs_lammps.py [--lammps-bin DIR] [--steps 10000] [--rounds 3]
+    python bench/engine_vs_lammps.py [--lammps-bin DIR] [--steps 10000] [--rounds 3] [--quick]
+
+``--quick``: the 10k bed only, 100 steps, one round, a tiny sample run; without LAMMPS, our side alone on
+a jittered lattice of the same radii (the last line then says that no ratio was measured).
 """
 
 from __future__ import annotations
@@ -51,7 +54,22 @@ def find_lammps(bin_dir: str | None) -> tuple[str, str]:
     for d in candidates:
         if d and os.path.exists(os.path.join(d, "lmp")) and os.path.exists(os.path.join(d, "mpirun")):
             return os.path.join(d, "lmp"), os.path.join(d, "mpirun")
-    sys.exit("LAMMPS not found: pip install 'lammps[mpi]' in a venv and give --lammps-bin VENV/bin")
+    return None
+
+
+LAMMPS_MISSING = "LAMMPS not found: pip install 'lammps[mpi]' in a venv and give --lammps-bin VENV/bin"
+
+
+def lattice_bed(width: float, rows: int, seed: int = 0) -> np.ndarray:
+    """(id, x, y, radius): disks of the packings' radii (0.05-0.125) on a jittered square lattice of
+    0.25 spacing, none overlapping; the bed our side runs on when LAMMPS is absent (--quick)."""
+    rng = np.random.default_rng(seed)
+    gx, gy = np.meshgrid(np.arange(0.125, width - 0.125, 0.25), 0.125 + 0.25 * np.arange(rows))
+    r = rng.uniform(0.05, 0.125, gx.size)
+    slack = 0.125 - r
+    x = gx.ravel() + rng.uniform(-1, 1, gx.size) * slack
+    y = gy.ravel() + rng.uniform(-1, 1, gx.size) * slack
+    return np.column_stack([np.arange(1, gx.size + 1), x, y, r])
 
 
 def lammps(lmp, mpirun, args, ranks=2, cwd=WORK) -> str:
@@ -119,11 +137,11 @@ def time_ours(disks: np.ndarray, steps: int, width: float) -> float:
     return elapsed
 
 
-def sample_run() -> tuple[float, float]:
+def sample_run(overrides=()) -> tuple[float, float]:
     from cdem_engine.runtime import read_runtime
     from cdem_engine.simulation import Simulation
 
-    params = read_runtime(os.path.join(os.path.dirname(HERE), "sample_runs", "normal-fault.txt"))
+    params = read_runtime(os.path.join(os.path.dirname(HERE), "sample_runs", "normal-fault.txt"), list(overrides))
     folder = tempfile.mkdtemp(prefix="cdem-bench-nf-")
     try:
         sim = Simulation(params, folder)
@@ -140,31 +158,45 @@ def main() -> None:
     ap.add_argument("--lammps-bin", help="folder with LAMMPS's lmp and mpirun (a venv's bin)")
     ap.add_argument("--steps", type=int, default=10_000)
     ap.add_argument("--rounds", type=int, default=3, help="timings of each side per packing (median)")
+    ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so that the bench cannot rot")
     args = ap.parse_args()
-    import numba
+    from cdem_post.shared.threads import use_threads
 
-    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-    lmp, mpirun = find_lammps(args.lammps_bin)
+    use_threads(2)
+    found = find_lammps(args.lammps_bin)
+    if found is None and not args.quick:
+        sys.exit(LAMMPS_MISSING)
+    tags = ["n10k"] if args.quick else list(PACKINGS)
+    n_steps, rounds = (100, 1) if args.quick else (args.steps, args.rounds)
     ratios = []
-    for tag in PACKINGS:
-        disks = settled(lmp, mpirun, tag)
+    for tag in tags:
         width = PACKINGS[tag][0]
-        steps = args.steps // STEPS_FRACTION[tag]
+        steps = n_steps // STEPS_FRACTION[tag]
+        if found is None:
+            disks = lattice_bed(width, 40)
+            t = time_ours(disks, steps, width)
+            print(f"{disks.shape[0]:>7,} disks (a lattice; {LAMMPS_MISSING}), {steps} steps: ours (2 threads) "
+                  f"{disks.shape[0] * steps / t / 1e6:6.2f} M element-steps/s", flush=True)
+            continue
+        lmp, mpirun = found
+        disks = settled(lmp, mpirun, tag)
         t_lmp, t_ours = [], []
-        for _ in range(args.rounds):
+        for _ in range(rounds):
             t_lmp.append(time_lammps(lmp, mpirun, tag, steps))
             t_ours.append(time_ours(disks, steps, width))
         rate_lmp = disks.shape[0] * steps / np.median(t_lmp)
         rate_ours = disks.shape[0] * steps / np.median(t_ours)
         ratios.append(rate_ours / rate_lmp)
-        print(f"{disks.shape[0]:>7,} disks, {steps} steps, median of {args.rounds}: LAMMPS (2 MPI ranks) "
+        print(f"{disks.shape[0]:>7,} disks, {steps} steps, median of {rounds}: LAMMPS (2 MPI ranks) "
               f"{rate_lmp / 1e6:6.2f} M atom-steps/s ({min(t_lmp):.2f}-{max(t_lmp):.2f} s); ours (2 threads) "
               f"{rate_ours / 1e6:6.2f} M element-steps/s ({min(t_ours):.2f}-{max(t_ours):.2f} s); "
               f"ratio {ratios[-1]:.2f}", flush=True)
-    wall, rate = sample_run()
-    print(f"sample normal-fault run (sample_runs/normal-fault.txt): {wall:.1f} s wall time, "
-          f"{rate / 1e6:.2f} M element-steps/s")
-    print(f"speedup_vs_lammps: {min(ratios):.2f}")
+    tiny = ["width=3", "height=1.5", "unit_scaling=100", "total_time=30", "equilibration_time=15",
+            "display_interval=2"]
+    wall, rate = sample_run(tiny if args.quick else ())
+    print(f"sample normal-fault run (sample_runs/normal-fault.txt{', tiny' if args.quick else ''}): {wall:.1f} s "
+          f"wall time, {rate / 1e6:.2f} M element-steps/s")
+    print(f"speedup_vs_lammps: {min(ratios):.2f}" if ratios else "speedup_vs_lammps: not measured (no LAMMPS)")
 
 
 if __name__ == "__main__":

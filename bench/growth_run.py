@@ -5,11 +5,12 @@ Runs sample_runs/growth-fold-thrust-belt.txt three ways in temporary folders —
 initial top — and prints each one's wall time, steps, and element-steps per second (elements
 averaged over the increments), so the cost of the processes is visible.
 
-    python bench/growth_run.py
+    python bench/growth_run.py [--quick]
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
 import sys
@@ -42,14 +43,19 @@ def one(label: str, overrides: list[str], work: str) -> float:
     return rate
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so that the bench cannot rot")
+    args = ap.parse_args(argv)
+    # quick: a 4-unit-wide belt to its first sedimentation event (display interval 30 m x 30)
+    size = ["width=4", "total_time=1400"] if args.quick else []
     work = tempfile.mkdtemp(prefix="cdem-growth-bench-")
     try:
-        one("warm-up (compile, assembly cache)", ["total_time=500", "sedimentation=false"], work)
-        with_sed = one("growth FTB (sedimentation)", [], work)
-        without = one("same, no sedimentation", ["sedimentation=false"], work)
-        one("same, erosion above 1500 m", ["sedimentation=false", "erosion_base_level=1500"], work)
-        print(f"sedimentation costs {100 * (1 - with_sed / without):.0f} % of the element-step rate")
+        one("warm-up (compile, assembly cache)", size + ["total_time=500", "sedimentation=false"], work)
+        with_sed = one("growth FTB (sedimentation)", size, work)
+        without = one("same, no sedimentation", size + ["sedimentation=false"], work)
+        one("same, erosion above 1500 m", size + ["sedimentation=false", "erosion_base_level=1500"], work)
+        print(f"sedimentation_cost_percent: {100 * (1 - with_sed / without):.0f}")
     finally:
         shutil.rmtree(work, ignore_errors=True)
 

@@ -58,7 +58,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--increments", type=int, default=100)
     ap.add_argument("--elements", type=int, default=50_000)
+    ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so "
+                    "that the bench cannot rot")
     args = ap.parse_args()
+    if args.quick:
+        args.increments, args.elements = 3, 2000
     work = tempfile.mkdtemp(prefix="cdem-import-bench-")
     try:
         folder = os.path.join(work, "run")

@@ -24,7 +24,9 @@ candidate model, run into its own --out.
     python bench/paper_validation.py [--out DIR] [--jobs 2] [--only fig4a,repose,...] [--figures DIR]
                                      [--set cohesion_size=fixed]
 
-About 35 minutes on 2 cores (the fold-and-thrust belt and the half-radii runs dominate). Not part of CI.
+About 35 minutes on 2 cores (the fold-and-thrust belt and the half-radii runs dominate). Not part of CI;
+``--quick`` (what tests/test_benches.py runs) takes the groups fig4a and normal-fault in tiny boxes, seconds
+each, into a temporary --out and --figures. Last line: ``paper_validation_wall_s: X``.
 """
 
 from __future__ import annotations
@@ -57,6 +59,11 @@ PAPER = {
     "fold-thrust-belt": "a forward-breaking thrust wedge",
 }
 STRUCTURES = ("normal-fault", "reverse-fault", "caldera", "detachment", "fold-thrust-belt")
+#: --quick: the groups it runs and the tiny boxes it runs them in
+QUICK = {"fig4a": ["width=3", "height=3", "unit_scaling=100", "total_time=45", "equilibration_time=15",
+                   "display_interval=0.02"],
+         "normal-fault": ["width=3", "height=1.5", "unit_scaling=100", "half_radii=false", "total_time=30",
+                          "equilibration_time=15", "display_interval=2"]}
 
 
 def cases() -> dict[str, list[tuple[str, str, list[str]]]]:
@@ -95,9 +102,9 @@ def cases() -> dict[str, list[tuple[str, str, list[str]]]]:
 
 def run_case(folder: str, scenario: str, overrides: list[str], fresh: bool) -> dict:
     """Run one case in this (worker) process; returns its folder and wall time."""
-    import numba
+    from cdem_post.shared.threads import use_threads
 
-    numba.set_num_threads(1)
+    use_threads(1)
     from cdem_engine.runtime import format_runtime, read_runtime
     from cdem_engine.scenarios import scenario_parameters
     from cdem_engine.simulation import Simulation
@@ -270,8 +277,16 @@ def main(argv=None) -> int:
     ap.add_argument("--fresh", action="store_true", help="rerun even where a finished run exists")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a runtime setting added to every run (a candidate model; use its own --out)")
+    ap.add_argument("--quick", action="store_true", help="tiny boxes of two groups: the mode tests/test_benches.py "
+                    "runs, so that the bench cannot rot")
     args = ap.parse_args(argv)
-    groups = {g: [(n, sc, over + args.set) for n, sc, over in runs] for g, runs in cases().items()}
+    if args.quick:
+        import tempfile
+
+        args.out = tempfile.mkdtemp(prefix="cdem-validation-quick-")
+        args.figures, args.only, args.fresh = os.path.join(args.out, "figures"), ",".join(QUICK), True
+    groups = {g: [(n, sc, over + args.set + (QUICK.get(g, []) if args.quick else [])) for n, sc, over in runs]
+              for g, runs in cases().items()}
     chosen = list(groups) if not args.only else [g.strip() for g in args.only.split(",")]
     unknown = [g for g in chosen if g not in groups]
     if unknown:
@@ -337,6 +352,7 @@ def main(argv=None) -> int:
     if lines:
         print("\ntargets (issue 25; groups not run this time are taken from OUT/validation.json):")
         print("\n".join("- " + line for line in lines))
+    print(f"paper_validation_wall_s: {time.perf_counter() - t0:.0f}")
     return 0
 
 

@@ -11,11 +11,12 @@ folder (native events); the time until it is imported into the store and the new
 is rendered. Last lines: ``speedup_vs_patchcollection: X`` at 60,000 elements (medians of 3 frames
 against 2) and ``watch_latency_s: X`` (median of 3 increments).
 
-    python bench/render_speed.py
+    python bench/render_speed.py [--quick]     (--quick: 2,000 elements, one watched increment)
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
 import sys
@@ -125,9 +126,14 @@ def watch_latency(n: int, repeats: int = 3) -> list[float]:
         shutil.rmtree(work, ignore_errors=True)
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so "
+                    "that the bench cannot rot")
+    args = ap.parse_args(argv)
+    sizes, watched = ((2000,), 2000) if args.quick else ((10_000, 60_000), 60_000)
     ratio = None
-    for n in (10_000, 60_000):
+    for n in sizes:
         cols = packing(n)
         inc = cdem_post.from_arrays([cols])[0]
         colours = el.layer_colors(inc)
@@ -136,8 +142,8 @@ def main() -> None:
         ratio = ours / theirs
         print(f"{n:>6,} elements: ours {ours:6.2f} frames/s, PatchCollection of Circles {theirs:6.2f} frames/s, "
               f"ratio {ratio:.1f}", flush=True)
-    lat = watch_latency(60_000)
-    print(f"watch latency at 60,000 elements (rename -> imported into the store and PNG rendered): "
+    lat = watch_latency(watched, repeats=1 if args.quick else 3)
+    print(f"watch latency at {watched:,} elements (rename -> imported into the store and PNG rendered): "
           f"{', '.join(f'{v:.2f}' for v in lat)} s (worst {max(lat):.2f} s)")
     print(f"speedup_vs_patchcollection: {ratio:.1f}")
     print(f"watch_latency_s: {float(np.median(lat)):.2f}")

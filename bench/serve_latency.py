@@ -34,7 +34,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--elements", type=int, default=60_000)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so "
+                    "that the bench cannot rot")
     args = ap.parse_args()
+    if args.quick:
+        args.elements, args.repeat = 2000, 1
     if CHROMIUM is None:
         sys.exit("needs Chromium (apt-get install chromium) and playwright (pip install playwright)")
     from playwright.sync_api import sync_playwright
@@ -50,7 +54,7 @@ def main() -> None:
         runfolder.write_increment(folder, k, k * 100, k * 1.0, k * 10.0, cols)
     medians = {}
     k = 2
-    for backend in ("webgl", "canvas"):
+    for backend in ("webgl",) if args.quick else ("webgl", "canvas"):
         server = Server(os.path.dirname(folder), poll=0.25, backend=backend)
         latencies = []
         try:

@@ -8,7 +8,7 @@ compared with each other and with the analytic one (they agree without noise). A
 on cdem2D's FTB.txt (42,409 elements) when ../shared/data/FTB.txt is there.
 
     pip install -e ".[bench]"      # ovito from PyPI (large: ~760 MB with PySide6)
-    python bench/strain_vs_ovito.py
+    python bench/strain_vs_ovito.py [--quick]     (--quick: 2,000 elements; ours alone when OVITO is absent)
 
 What is timed is what a picture asks for: OVITO computing its default outputs (shear and volumetric
 strain, no tensors), ours γmax and the dilatation (the light kernel) for the same elements — each
@@ -19,6 +19,7 @@ X``, the smaller of the two sizes' ratios (OVITO time / ours; > 1 means faster).
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
@@ -107,14 +108,25 @@ def run_ovito(X, Y, x, y, repeat=5):
     return float(np.median(times)), out
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so "
+                    "that the bench cannot rot")
+    args = ap.parse_args(argv)
     try:
         import ovito  # noqa: F401
     except ImportError:
-        sys.exit("ovito is not installed: pip install -e '.[bench]'")
+        if not args.quick:
+            sys.exit("ovito is not installed: pip install -e '.[bench]'")
+        X, Y, x, y = packing(2000)
+        t_ours, _ = ours(X, Y, x, y)
+        print(f"2,000 elements (gamma_max + dilatation): ours {t_ours:.4f} s (OVITO is not installed)")
+        print("speedup_vs_ovito: not measured (no OVITO)")
+        return
     analytic = 0.5 * (F.T @ F - np.eye(2))
     ratios = []
-    for n in (100_000, 1_000_000):
+    sizes = (2000,) if args.quick else (100_000, 1_000_000)
+    for n in sizes:
         X, Y, x, y = packing(n)
         t_ours, _ = ours(X, Y, x, y)
         t_ovito, _ = run_ovito(X, Y, x, y)
@@ -133,14 +145,14 @@ def main() -> None:
               f"invalid: ours {(~res['valid']).sum()}, OVITO {invalid.sum()}")
         ratios.append(t_ovito / t_ours)
     ftb = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "FTB.txt")
-    if os.path.exists(ftb):
+    if os.path.exists(ftb) and not args.quick:
         table = cdem_post.open(ftb, use_store=False)
         frames = [dict(zip(("x", "y", "radius", "layer"), table[k].arrays[:4])) for k in (0, 1)]
         t, res = median_of(lambda: strain_arrays(cdem_post.from_arrays(frames), 1, 0)[2])
         print(f"FTB.txt ({len(table[1]):,} elements, Eulerian, every quantity): ours {t:.4f} s, "
               f"{int((~res['well_conditioned']).sum())} fits flagged")
-    t_full, _ = ours(*packing(1_000_000), fields=None)
-    print(f"the full table (every quantity, 20 columns) at 1,000,000 elements: ours {t_full:.4f} s")
+    t_full, _ = ours(*packing(sizes[-1]), fields=None)
+    print(f"the full table (every quantity, 20 columns) at {sizes[-1]:,} elements: ours {t_full:.4f} s")
     print(f"speedup_vs_ovito: {min(ratios):.2f}")
 
 

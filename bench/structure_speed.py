@@ -8,7 +8,7 @@ The 100,000-element increment is cdem2D's real fold-and-thrust belt FTB.txt (42,
 long-lived process such as a notebook or ``cdem-post serve``, and a first call in a fresh process
 pays about 3 s more, printed as ``*_first_call_s``).
 
-    python bench/structure_speed.py [--ftb ../shared/data/FTB.txt] [--repeat 3]
+    python bench/structure_speed.py [--ftb ../shared/data/FTB.txt] [--repeat 3] [--quick]
 
 Last lines: ``structure_s_100k: S`` and ``structure_s_growth_ftb: S``.
 """
@@ -67,17 +67,22 @@ def main(argv=None) -> int:
     ap.add_argument("--ftb", default=os.path.join(HERE, "..", "..", "shared", "data", "FTB.txt"))
     ap.add_argument("--growth", default=os.path.join(HERE, "..", "sample_runs", "growth-fold-thrust-belt"))
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="FTB.txt untiled, the growth belt's first 6 increments, one "
+                    "repeat: the mode tests/test_benches.py runs, so that the bench cannot rot")
     args = ap.parse_args(argv)
+    increments = "0:6" if args.quick else "all"
+    if args.quick:
+        args.repeat = 1
     if not os.path.exists(args.ftb):
         print(f"FTB.txt not found at {args.ftb}: give --ftb", file=sys.stderr)
         return 2
-    big = tiled_ftb(args.ftb)
+    big = tiled_ftb(args.ftb, 1 if args.quick else TARGET_ELEMENTS)
     t_big, first_big, res = timed(lambda: structure(big, 1, progress=False), args.repeat)
-    print(f"100k increment: {len(big[1]):,} elements, {len(res.faults)} faults, "
+    print(f"{'FTB.txt' if args.quick else '100k'} increment: {len(big[1]):,} elements, {len(res.faults)} faults, "
           f"{res.horizons.groupby('horizon').ngroups} horizons")
     growth = cdem_post.open(args.growth)
-    t_growth, first_growth, res = timed(lambda: structure(growth, "all", progress=False), args.repeat)
-    print(f"growth fold-and-thrust belt: {len(growth)} increments, {len(res.fault_history)} faults tracked")
+    t_growth, first_growth, res = timed(lambda: structure(growth, increments, progress=False), args.repeat)
+    print(f"growth fold-and-thrust belt: {increments} of {len(growth)} increments, {len(res.fault_history)} faults tracked")
     print(f"structure_s_100k_first_call_s: {first_big:.2f}")
     print(f"structure_s_growth_ftb_first_call_s: {first_growth:.2f}")
     print(f"structure_s_100k: {t_big:.2f}   (target <= 2 s)")

@@ -8,9 +8,11 @@
    within 2 element diameters, no spurious fault longer than 1 km.
 2. The bundled sample runs and cdem2D's FTB.txt (../shared/data): what the defaults find.
 
-Pictures go to --figures (default docs/structure); prints Markdown tables.
+Pictures go to --figures (default docs/structure); prints Markdown tables, and last
+``structure_validation_worst_dip_deg: X``. ``--quick``: one synthetic case (a 60° normal fault, sharp, in a
+4 x 2 km box) and one sample run, pictures in the work folder.
 
-    python bench/structure_validation.py [--work DIR] [--figures DIR] [--ftb PATH]
+    python bench/structure_validation.py [--work DIR] [--figures DIR] [--ftb PATH] [--quick]
 """
 
 from __future__ import annotations
@@ -53,15 +55,15 @@ def picture(run, res, path, color="gamma_max", width=10.0):
     return path
 
 
-def synthetic(work: str, figures: str) -> list[dict]:
+def synthetic(work: str, figures: str, cases=CASES, zones=(0.0, 150.0), size=SIZE) -> list[dict]:
     import cdem_post
     from cdem_engine.synthetic import SyntheticFault, compare_faults, expected_faults, write_synthetic
     from cdem_post.analysis.structures import structure
 
     rows = []
-    for label, kw in CASES:
-        for zone in (0.0, 150.0):
-            p = SyntheticFault(zone_m=zone, **kw, **SIZE)
+    for label, kw in cases:
+        for zone in zones:
+            p = SyntheticFault(zone_m=zone, **kw, **size)
             folder = os.path.join(work, f"{p.kind}-{p.fault_dip_deg:g}-{zone:g}")
             if not os.path.exists(os.path.join(folder, "run_complete.txt")):
                 write_synthetic(folder, p)
@@ -100,10 +102,17 @@ def main(argv=None) -> int:
     ap.add_argument("--work", default=os.path.join(HERE, "_work", "structure"))
     ap.add_argument("--figures", default=os.path.join(ROOT, "docs", "structure"))
     ap.add_argument("--ftb", default=os.path.join(ROOT, "..", "shared", "data", "FTB.txt"))
+    ap.add_argument("--quick", action="store_true", help="one synthetic case and one sample: the mode "
+                    "tests/test_benches.py runs, so that the bench cannot rot")
     args = ap.parse_args(argv)
+    samples, cases, zones, size = SAMPLES, CASES, (0.0, 150.0), SIZE
+    if args.quick:
+        args.figures = os.path.join(args.work, "figures")
+        samples, cases, zones = SAMPLES[:1], CASES[:1], (0.0,)
+        size = dict(SIZE, width_m=4000.0, height_m=2000.0, fault_x_m=1500.0, increments=3, display_interval_m=150.0)
     os.makedirs(args.work, exist_ok=True)
     os.makedirs(args.figures, exist_ok=True)
-    rows = synthetic(args.work, args.figures)
+    rows = synthetic(args.work, args.figures, cases, zones, size)
     print("| case | zone | sense | dip (expected) | top dip | base dip | throw m (expected) | heave m (expected) "
           "| per-horizon throw error | top error m | spurious > 1 km |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -120,8 +129,8 @@ def main(argv=None) -> int:
              for k in ("dip_deg", "throw_m")}
     print(f"\nworst: dip {worst['dip_deg']:.1f}°, throw {100 * worst['throw_m']:.1f} %, top "
           f"{max(r['top_error_m'] for r in rows if r['found']):.0f} m (2 diameters: 250 m)")
-    paths = {name: os.path.join(ROOT, "sample_runs", name) for name in SAMPLES}
-    if os.path.exists(args.ftb):
+    paths = {name: os.path.join(ROOT, "sample_runs", name) for name in samples}
+    if os.path.exists(args.ftb) and not args.quick:
         paths["FTB"] = args.ftb
     print("\n| run | faults at the end (identity, sense, mean dip, dip direction, throw) | tracked | figures |")
     print("|---|---|---|---|")
@@ -136,6 +145,7 @@ def main(argv=None) -> int:
                 ("steepest limb", "limb_dip_deg", "°"), ("relief", "structural_relief_m", " m")]
         figs = ", ".join(f"{k} {last[c]:,.{1 if u == '°' else 0}f}{u}" for k, c, u in keys if last[c] == last[c])
         print(f"| {name} | {faults} | {len(res.fault_history)} | {figs} |")
+    print(f"structure_validation_worst_dip_deg: {worst['dip_deg']:.1f}")
     return 0
 
 

@@ -7,11 +7,12 @@ cluster's start-up included. Prints both wall times and the scheduling overhead 
 wall time beyond the ideal sequential / 2, divided by the runs). Last line:
 ``sweep_speedup: X`` (sequential / Dask).
 
-    python bench/sweep_scaling.py
+    python bench/sweep_scaling.py [--quick]
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
 import sys
@@ -26,10 +27,18 @@ SETTINGS = ["total_time=2000", "equilibration_time=200", "display_interval=100"]
 FRICTIONS = [0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55]
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so that the bench cannot rot")
+    args = ap.parse_args(argv)
+    settings, frictions = SETTINGS, FRICTIONS
+    if args.quick:  # two tiny runs
+        settings = ["width=3", "height=1.5", "unit_scaling=100", "total_time=30", "equilibration_time=15",
+                    "display_interval=2"]
+        frictions = FRICTIONS[:2]
     work = tempfile.mkdtemp(prefix="cdem-sweep-bench-")
     try:
-        variants = [Variant(f"mu{f}", {"friction": str(f)}, tuple(SETTINGS + [f"friction={f}"])) for f in FRICTIONS]
+        variants = [Variant(f"mu{f}", {"friction": str(f)}, tuple(settings + [f"friction={f}"])) for f in frictions]
         sweep = Sweep(base=None, variants=variants, varied_keys=["friction"])
         warm = run_one(None, ("total_time=30", "equilibration_time=10", "display_interval=5"),
                        os.path.join(work, "warm"), 1)  # the packed assembly cache and numba's cache

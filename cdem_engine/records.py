@@ -28,11 +28,13 @@ def _unliteral_fields(self, fields):
     return tuple((name, types.unliteral(typ)) for name, typ in fields)
 
 
-def record_type(name: str, fields, doc: str):
-    """A numba structref type and its Python proxy with these fields, by name."""
+def record_type(name: str, fields, doc: str, module: str = __name__):
+    """A numba structref type and its Python proxy with these fields, by name, to be bound in ``module`` as
+    ``NAMEType`` and ``NAME``: numba's cache finds a compiled kernel again in a new process only when
+    the types of its arguments unpickle, by module and name."""
     typ = structref.register(type(name + "Type", (types.StructRef,),
-                                  {"preprocess_fields": _unliteral_fields, "__module__": __name__}))
-    proxy = type(name, (structref.StructRefProxy,), {"__doc__": doc, "__module__": __name__})
+                                  {"preprocess_fields": _unliteral_fields, "__module__": module}))
+    proxy = type(name, (structref.StructRefProxy,), {"__doc__": doc, "__module__": module})
     structref.define_proxy(proxy, typ, list(fields))
     return typ, proxy
 

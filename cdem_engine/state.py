@@ -74,8 +74,9 @@ _OLD_NAMES = {"fx_ext": "ex", "fy_ext": "ey"}  # in checkpoints written by 0.2.0
 
 
 ElementsType, Elements = record_type("Elements", KERNEL_ELEMENTS,
-                                    "The per-element arrays the kernels take (KERNEL_ELEMENTS, by name).")
-ContactsType, Contacts = record_type("Contacts", CONTACT_FIELDS, "A Verlet list with its history (CONTACT_FIELDS).")
+                                    "The per-element arrays the kernels take (KERNEL_ELEMENTS, by name).", __name__)
+ContactsType, Contacts = record_type("Contacts", CONTACT_FIELDS, "A Verlet list with its history (CONTACT_FIELDS).",
+                                    __name__)
 
 
 class State:
