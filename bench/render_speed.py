@@ -39,6 +39,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import cdem_post  # noqa: E402
 from cdem_post.shared import runfolder  # noqa: E402
 from cdem_post.render import elements as el  # noqa: E402
+from cdem_post.render.figure import PreviewFile  # noqa: E402
 from cdem_post.watch import Watcher  # noqa: E402
 
 
@@ -91,7 +92,7 @@ def watch_latency(n: int, repeats: int = 3) -> list[float]:
         cols = packing(n)
         png = os.path.join(work, "newest.png")
         done = {}
-        w = Watcher(folder, png=png)
+        w = Watcher(folder, after_scan=PreviewFile(png))
         runfolder.write_increment(folder, 0, 0, 0.0, 0.0, cols)
         w.scan()  # warm: the reader, the store and the renderer
 

@@ -42,13 +42,13 @@ def analysis_task(run_path: str, analysis: str, index: int | None, reference="to
     import matplotlib
 
     matplotlib.use("Agg")
-    import cdem_post
     from cdem_post import analysis as an
-    from cdem_post.export import write_csv
+    from cdem_post.run import open_run
+    from cdem_post.shared.files import write_csv
     from cdem_post.shared.threads import use_threads
 
     use_threads(1)  # a worker of make_client's cluster runs one task at a time on one core
-    run = cdem_post.open(run_path)
+    run = open_run(run_path)
     if analysis == "report":
         from cdem_post.report import make_report
 
@@ -65,16 +65,15 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
     """Run an analysis over many runs/increments as Dask tasks; returns (run, increment, output) rows."""
     from dask.distributed import as_completed
 
+    from cdem_post.importer import import_run
     from cdem_post.shared.progress import tracked
-
-    import cdem_post
 
     if analysis not in ANALYSES:
         raise CdemInputError(f"--analysis {analysis!r}: expected one of {', '.join(ANALYSES)}")
     runs = find_runs(paths)
     jobs = []
     for r in runs:
-        res = cdem_post.import_run(r, progress=False)  # once, here: the tasks then reopen the store
+        res = import_run(r, progress=False)  # once, here: the tasks then reopen the store
         if analysis == "report":
             jobs.append((r, None))
         else:
@@ -100,12 +99,12 @@ def calibrate(sweep_dir, out_dir, sigma_3: str = "confining") -> dict:
     """Biaxial runs (and a repose run) of a sweep → curves, Mohr circles, C, φ, repose angle, a page."""
     import html
 
-    import cdem_post
+    from cdem_post.run import open_run
     from cdem_post.shared.files import atomic_write
     from cdem_post.analysis.calibration import biaxial_calibration, repose_angle
     from cdem_post.render.calibration import write_calibration
 
-    runs = [cdem_post.open(p) for p in find_runs([sweep_dir])]
+    runs = [open_run(p) for p in find_runs([sweep_dir])]
     biaxial = [r for r in runs if r.parameters.get("boundary") == "biaxial"]
     repose = [r for r in runs if r.parameters.get("boundary") == "repose-collapse"]
     if len(biaxial) < 2:

@@ -54,10 +54,10 @@ def reader_options(args) -> dict:
 
 
 def open_from_args(args, path=None):
-    import cdem_post
+    from cdem_post.run import open_run
 
-    return cdem_post.open(path or args.path, store=args.store, identity="match" if args.match_identity else "strict",
-                          **reader_options(args))
+    return open_run(path or args.path, store=args.store, identity="match" if args.match_identity else "strict",
+                    **reader_options(args))
 
 
 def add_increment_options(p, reference=True, frame=False):
@@ -281,10 +281,11 @@ def declare_structure(sp) -> None:
 
 def cmd_structure(args) -> int:
     from cdem_post.analysis.structures import structure, summary_table
+    from cdem_post.export import write_structure
 
     run = open_from_args(args)
     res = structure(run, args.increment, args.lag, progress=False if args.no_progress else None)
-    paths = res.write(args.out)
+    paths = write_structure(res, args.out)
     print(summary_table(res))
     for note in res.notes:
         print(f"note: {note}", file=sys.stderr)
@@ -504,8 +505,13 @@ def cmd_watch(args) -> int:
         window = "pending"
     else:
         _agg()
-    watcher = Watcher(args.folder, store=args.store, poll=args.poll, settle=args.settle, png=args.png,
-                      color=args.color, reader_options=reader_options(args),
+    after_scan = None
+    if args.png:
+        from cdem_post.render.figure import PreviewFile
+
+        after_scan = PreviewFile(args.png, args.color)
+    watcher = Watcher(args.folder, store=args.store, poll=args.poll, settle=args.settle, after_scan=after_scan,
+                      reader_options=reader_options(args),
                       on_import=lambda item: print(item.line(), flush=True))
     if window is not None:
         import matplotlib.pyplot as plt

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from cdem_post.shared.files import atomic_write
+from cdem_post.shared.files import atomic_write, in_existing_folder, write_csv  # noqa: F401  (write_csv: the API's)
 from cdem_post.analysis.displacement import displacement, parse_increments, resolve_index
 from cdem_post.analysis.quantities import QUANTITIES, check_stress, columns, quantity
 from cdem_post.errors import CdemInputError
@@ -70,29 +70,27 @@ def format_sspx(table: pd.DataFrame, layout: str) -> str:
     return (row * values.shape[0]) % tuple(values.ravel().tolist())
 
 
-def _in_existing_folder(path) -> str:
-    """The absolute path, after checking that the folder it goes into exists."""
-    path = os.path.abspath(os.fspath(path))
-    folder = os.path.dirname(path)
-    if not os.path.isdir(folder):
-        raise CdemInputError("the folder to write into does not exist", folder)
-    return path
-
-
 def export_sspx(run: Run, path, current=-1, reference="total", layout: str = "points",
                 frame: str = "eulerian", include_walls: bool = False, lag: int = 5) -> ExportResult:
     """Write an SSPX table (atomically); returns what was written and what was left out."""
     table, absent, walls = sspx_table(run, current, reference, layout, frame, include_walls, lag)
-    path = _in_existing_folder(path)
+    path = in_existing_folder(path)
     atomic_write(path, format_sspx(table, layout))
     return ExportResult(path=path, rows=len(table), skipped_absent=absent, skipped_walls=walls)
 
 
-def write_csv(df: pd.DataFrame, path) -> str:
-    """Write a DataFrame as CSV atomically (full precision); returns the absolute path."""
-    path = _in_existing_folder(path)
-    atomic_write(path, df.to_csv(index=False, float_format="%.12g"))
-    return path
+def write_structure(structure, folder) -> list[str]:
+    """Write the tables of a :class:`~cdem_post.analysis.structures.Structure` as CSV files in ``folder``
+    (created): faults (without their geometry), fault_history, offsets, horizons, surface, folds,
+    structure. Returns their paths."""
+    os.makedirs(folder, exist_ok=True)
+    out = []
+    for name in ("faults", "fault_history", "offsets", "horizons", "surface", "folds", "structure"):
+        df = getattr(structure, name)
+        if name == "faults":
+            df = df.drop(columns=["geometry"])
+        out.append(write_csv(df, os.path.join(folder, f"{name}.csv")))
+    return out
 
 
 # -- ParaView and OVITO: VTK time series and LAMMPS text dumps ------------------------------------
@@ -163,7 +161,7 @@ class _present_frames:
 
 def _writable_folder(folder: str) -> str:
     """``folder`` (absolute), created inside an existing parent."""
-    folder = _in_existing_folder(folder)
+    folder = in_existing_folder(folder)
     os.makedirs(folder, exist_ok=True)
     return folder
 
@@ -312,7 +310,7 @@ def to_dump(run: Run, path, increments="all", reference="total", quantities=None
     frame; the others keep their ids. The box is the bounding box of every exported frame. Written
     atomically; returns what was written.
     """
-    path = _in_existing_folder(path)
+    path = in_existing_folder(path)
     indices = _selection(run, increments)
     names = _quantity_names(run, quantities)
     lo = np.array([np.inf, np.inf])

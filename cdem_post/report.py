@@ -33,13 +33,14 @@ def _structure_section(run: Run, out_dir: str, paths: list[str]) -> str:
     from matplotlib.figure import Figure
 
     from cdem_post.analysis.structures import structure, summary_table
+    from cdem_post.export import write_structure
     from cdem_post.render.structures import plot_throw_history
 
     first = run.equilibration_increment or 0
     picks = np.unique(np.linspace(first, len(run) - 1, min(STRUCTURE_INCREMENTS, len(run) - first)).round().astype(int))
     res = structure(run, ",".join(str(i) for i in picks), progress=False)
     folder = os.path.join(out_dir, "structure")
-    paths += res.write(folder)
+    paths += write_structure(res, folder)
     render_png(run, os.path.join(out_dir, "faults.png"), -1, color="gamma_max", faults=True, horizons=True,
                structure=res)
     paths.append(os.path.abspath(os.path.join(out_dir, "faults.png")))

@@ -156,12 +156,6 @@ class Increment:
         df["layer"] = self.layer
         return df
 
-    def _repr_html_(self) -> str:
-        """Jupyter's display: the increment's metadata and a thumbnail (:mod:`cdem_post.notebook`)."""
-        from cdem_post.notebook import increment_html
-
-        return increment_html(self)
-
     def __repr__(self) -> str:
         extra = f", displacement={self.displacement}" if self.displacement is not None else ""
         return f"<Increment {self.index} (number {self.number}): {len(self)} elements{extra}>"
@@ -193,11 +187,6 @@ class Run(Sequence):
         self._params: dict | None = None
         self.refresh()
 
-    def _repr_html_(self) -> str:
-        """Jupyter's display: a summary table and a thumbnail of the last increment (:mod:`cdem_post.notebook`)."""
-        from cdem_post.notebook import run_html
-
-        return run_html(self)
 
     # -- discovery -------------------------------------------------------------------------
     @property

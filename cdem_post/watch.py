@@ -63,18 +63,19 @@ class Watcher:
     store : store file (default FOLDER/.cdem/run.cdemstore)
     poll : seconds between polls (polling observer); None: native events
     settle : seconds the newest file must stay unchanged before it counts as complete
-    png : keep a PNG of the newest increment here
     on_import : called with each :class:`Imported`
+    after_scan : called as ``after_scan(run, index)`` after a scan that imported something, with the
+        newest complete increment's index (e.g. :class:`cdem_post.render.figure.PreviewFile`, which
+        keeps a PNG of it)
     """
 
     folder: str
     store: str | None = None
     poll: float | None = None
     settle: float = 0.5
-    png: str | None = None
-    color: str = "layer"
     reader_options: dict = field(default_factory=dict)
     on_import: object = None
+    after_scan: object = None
     _seen: dict = field(default_factory=dict)  # path -> (key, first time seen with that key)
     _imported: dict = field(default_factory=dict)  # (number) -> key imported
 
@@ -91,7 +92,6 @@ class Watcher:
         self._wake = threading.Event()
         self._stop = threading.Event()
         self.run = None
-        self._preview = None
 
     # -- deciding what is complete -------------------------------------------------------------
     def complete_frames(self, frames: list[FrameInfo]) -> list[FrameInfo]:
@@ -150,14 +150,8 @@ class Watcher:
             out.append(item)
             if self.on_import is not None:
                 self.on_import(item)
-        if out and self.png:
-            if self._preview is None:
-                from cdem_post.render.figure import Preview
-
-                self._preview = Preview(self.color)  # one figure for every frame, a fast zlib level
-            tmp = self.png + ".part.png"
-            self._preview.write(res.run, tmp, len(ready) - 1)
-            os.replace(tmp, self.png)
+        if out and self.after_scan is not None:
+            self.after_scan(res.run, len(ready) - 1)
         return out
 
     # -- the loop ------------------------------------------------------------------------------

@@ -43,7 +43,6 @@ Per increment, on the free elements present (lengths in metres, angles in degree
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -135,19 +134,6 @@ class Structure:
         history = self.fault_history[self.fault_history["fault"].isin(pick(self.faults)["fault"])]
         return Structure(pick(self.faults), history.reset_index(drop=True), pick(self.offsets), pick(self.horizons),
                          pick(self.surface), pick(self.folds), pick(self.structure), list(self.notes))
-
-    def write(self, folder) -> list[str]:
-        """Write the tables as CSV files in ``folder`` (created); returns their paths."""
-        from cdem_post.export import write_csv
-
-        os.makedirs(folder, exist_ok=True)
-        out = []
-        for name in ("faults", "fault_history", "offsets", "horizons", "surface", "folds", "structure"):
-            df = getattr(self, name)
-            if name == "faults":
-                df = df.drop(columns=["geometry"])
-            out.append(write_csv(df, os.path.join(folder, f"{name}.csv")))
-        return out
 
 
 # -- one increment ----------------------------------------------------------------------------------

@@ -61,7 +61,7 @@ def write_calibration(curves: pd.DataFrame, points: pd.DataFrame, fit: MohrCoulo
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from cdem_post.export import write_csv
+    from cdem_post.shared.files import write_csv
 
     paths = [write_csv(curves, os.path.join(out_dir, "biaxial_curves.csv")),
              write_csv(points, os.path.join(out_dir, "failure_points.csv"))]

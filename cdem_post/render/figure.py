@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,6 +170,21 @@ class Preview:
             self._fig.colorbar(self._scene.colorbar_mappable, cax=self._cax, label=label(self.color))
         _savefig(self._fig, path, self.dpi, self.compress_level)
         return str(path)
+
+
+class PreviewFile:
+    """A PNG of a watched run's newest increment at ``path``, replaced atomically (a
+    :class:`cdem_post.watch.Watcher`'s ``after_scan``): one :class:`Preview` figure for every frame,
+    a fast zlib level."""
+
+    def __init__(self, path, color: str = "layer"):
+        self.path, self._preview = os.fspath(path), Preview(color)
+
+    def __call__(self, run: Run, current: int) -> str:
+        tmp = self.path + ".part.png"
+        self._preview.write(run, tmp, current)
+        os.replace(tmp, self.path)
+        return self.path
 
 
 def render_png(run: Run, path, current=-1, color: str = "layer", reference="total", dpi: int = 120,

@@ -139,9 +139,9 @@ class Registry:
         if watcher.scan():
             row.version += 1
         elif watcher.run is None and os.path.exists(watcher.store_path):  # nothing new: what the store holds
-            import cdem_post
+            from cdem_post.run import open_run
 
-            watcher.run = cdem_post.open(folder, store=watcher.store_path)
+            watcher.run = open_run(folder, store=watcher.store_path)
             row.version += 1
         run = watcher.run
         row.status = run_status(folder)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 import tempfile
 
+from cdem_post.errors import CdemInputError
+
 
 def atomic_write(path: str | os.PathLike, data: bytes | str) -> str:
     """Write ``data`` to ``path`` via a temporary file and a rename; returns the path."""
@@ -28,4 +30,20 @@ def atomic_write(path: str | os.PathLike, data: bytes | str) -> str:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    return path
+
+
+def in_existing_folder(path) -> str:
+    """The absolute path, after checking that the folder it goes into exists."""
+    path = os.path.abspath(os.fspath(path))
+    folder = os.path.dirname(path)
+    if not os.path.isdir(folder):
+        raise CdemInputError("the folder to write into does not exist", folder)
+    return path
+
+
+def write_csv(df, path) -> str:
+    """Write a pandas DataFrame as CSV atomically (full precision); returns the absolute path."""
+    path = in_existing_folder(path)
+    atomic_write(path, df.to_csv(index=False, float_format="%.12g"))
     return path

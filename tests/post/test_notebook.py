@@ -17,8 +17,17 @@ def sample():
     return cdem_post.open(REPO / "sample_runs" / "normal-fault", use_store=False)
 
 
+def html_of(value) -> str:
+    """What Jupyter shows for a value: IPython's formatters, with the displays cdem_post registers."""
+    from IPython.core.interactiveshell import InteractiveShell
+
+    shell = InteractiveShell.instance()
+    assert cdem_post.register_displays(shell)
+    return shell.display_formatter.format(value)[0]["text/html"]
+
+
 def test_a_runs_html_names_its_increments_and_elements_and_embeds_a_picture(sample):
-    page = sample._repr_html_()
+    page = html_of(sample)
     last = sample[-1]
     assert f"{len(sample)} (numbers {sample.numbers[0]} to {sample.numbers[-1]})" in page
     assert f"{int(last.present.sum()):,} at the last" in page
@@ -27,7 +36,7 @@ def test_a_runs_html_names_its_increments_and_elements_and_embeds_a_picture(samp
 
 
 def test_an_increments_html_gives_its_number_and_counts(sample):
-    page = sample[3]._repr_html_()
+    page = html_of(sample[3])
     assert "3 (number 3)" in page and f"{len(sample[3]):,} rows" in page and "data:image/png;base64," in page
 
 

@@ -109,12 +109,12 @@ def test_watcher_keeps_a_png_of_the_newest_increment(tmp_path, color):
     picture a fresh figure gives; no partial file is left."""
     from PIL import Image
 
-    from cdem_post.render.figure import render_png
+    from cdem_post.render.figure import PreviewFile, render_png
 
     folder = tmp_path / "p"
     folder.mkdir()
     png = str(tmp_path / "newest.png")
-    w = Watcher(str(folder), png=png, color=color)
+    w = Watcher(str(folder), after_scan=PreviewFile(png, color))
     cols = make_elements(200, seed=2)
 
     def write(k, stretch=1.0):  # moved, the model's size unchanged (stretched: taller)
