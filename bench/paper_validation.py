@@ -234,10 +234,11 @@ def measure(run, folder: str, figures: str, name: str) -> dict:
     FOLDER/structure, and the figures of the last increment: faults, graben, wedge (see
     docs/STRUCTURE.md)."""
     from cdem_post.analysis.structures import structure as analyse
+    from cdem_post.export import write_structure
     from cdem_post.render.figure import render_png
 
     res = analyse(run, "all", progress=False)
-    res.write(os.path.join(folder, "structure"))
+    write_structure(res, os.path.join(folder, "structure"))
     last = int(res.structure["increment"].iloc[-1])
     picture = os.path.join(figures, f"{name}_faults.png")
     render_png(run, picture, color="gamma_max", dpi=70, faults=True, horizons=True, structure=res)

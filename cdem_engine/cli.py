@@ -8,6 +8,7 @@ import sys
 
 from cdem_engine import __version__
 from cdem_post.errors import CdemInputError
+from cdem_post.shared import runfolder
 from cdem_post.shared.commands import Commands
 
 EPILOG = """examples:
@@ -82,7 +83,7 @@ def cmd_run(args) -> int:
         numba.set_num_threads(args.threads)
     params = read_runtime(args.runtime, args.set)
     if os.path.isdir(args.out) and os.listdir(args.out) and not args.resume and not args.summary_only:
-        existing = [f for f in os.listdir(args.out) if f.startswith("modelresults")]
+        existing = runfolder.increment_files(args.out)
         if existing:
             raise CdemInputError(f"already holds {len(existing)} increment files: use --resume to continue that run, "
                                  "or give another --out", args.out)
@@ -119,8 +120,6 @@ def declare_stop(sp) -> None:
 
 
 def cmd_stop(args) -> int:
-    from cdem_post.shared import runfolder
-
     from cdem_post.shared.runfolder import STATUS_MARKERS, run_status
 
     folder = args.folder

@@ -13,15 +13,15 @@ from __future__ import annotations
 import math
 import os
 import re
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 
 from cdem_engine.records import LAW_CODES, MODEL_CODES
 from cdem_post.errors import CdemInputError
+from cdem_post.shared.model import BOUNDARIES, WEAK_INTERVALS
 
 MATERIALS = tuple(MODEL_CODES)
 COHESION_LAWS = tuple(LAW_CODES)
 COHESION_SIZES = ("fixed", "contact")
-BOUNDARIES = ("normal-fault", "reverse-fault", "caldera", "piston", "detachment", "repose-collapse", "biaxial")
 SIDES = ("left", "right", "both")
 
 
@@ -77,7 +77,7 @@ KEYS: dict[str, Key] = {
     "assembly_file": Key(None, str, doc="use this assembly (x y radius per line, metres) instead of packing one"),
     "flexural_slip": Key(False, bool, doc="contacts between different layers frictionless (granular) or "
                          "unbonded (bonded)"),
-    "weak_interval": Key("none", str, choices=("none", "lower", "upper"), doc="a weak (and light) interval of "
+    "weak_interval": Key("none", str, choices=WEAK_INTERVALS, doc="a weak (and light) interval of "
                          "whole pre-growth layers"),
     "weak_portion": Key(50.0, float, 0.0, 100.0, doc="thickness of the weak interval, % of the 24 layers", unit="%"),
     "weak_strength": Key(50.0, float, 0.0, 100.0, doc="friction (granular) or breaking strain (bonded) of the weak "
@@ -153,9 +153,6 @@ class Parameters:
     sedimentation: bool
     sea_level_rise: str
     lower_growth_layers: int
-
-    def as_dict(self) -> dict:
-        return asdict(self)
 
 
 def _convert(key: str, spec: Key, text: str, where: "_Where"):

@@ -168,8 +168,8 @@ def run_one(base: str | None, settings: tuple[str, ...], folder: str, threads: i
         params = read_runtime(base, list(settings))
         resume = task_status(folder) == "partial"
         if not resume and os.path.isdir(folder):  # a failed or empty earlier attempt: start clean
-            for f in os.listdir(folder):
-                if f.startswith(runfolder.INCREMENT_NAME.split("{")[0]) or f in (FAILED_MARKER, runfolder.CHECKPOINT_FILE):
+            for f in runfolder.increment_files(folder) + [FAILED_MARKER, runfolder.CHECKPOINT_FILE]:
+                if os.path.exists(os.path.join(folder, f)):
                     os.unlink(os.path.join(folder, f))
         sim = Simulation(params, folder)
         sim.run(resume=resume, progress=False)

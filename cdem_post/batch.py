@@ -15,24 +15,24 @@ import pandas as pd
 
 from cdem_post.analysis.displacement import parse_increments
 from cdem_post.errors import CdemInputError
+from cdem_post.shared import defaults
+from cdem_post.shared.model import BIAXIAL, REPOSE, boundary_of
 
-ANALYSES = ("strain", "stress", "uplift", "displacement", "report")  # the tables of analysis.TABLES, or a report
+ANALYSES = (*defaults.TABLES, "report")  # a per-element table, or a report
 
 
 def find_runs(paths) -> list[str]:
     """Run folders among ``paths`` (a run folder itself, or the run folders inside a folder)."""
+    from cdem_post.shared.runfolder import run_folders
+
     out = []
     for p in paths:
-        p = os.path.abspath(os.fspath(p))
         if not os.path.isdir(p):
             raise CdemInputError("is not a folder", p)
-        if any(f.startswith("modelresults") for f in os.listdir(p)):
-            out.append(p)
-            continue
-        subs = sorted(os.path.join(p, d) for d in os.listdir(p) if os.path.isdir(os.path.join(p, d)))
-        runs = [s for s in subs if any(f.startswith("modelresults") for f in os.listdir(s))]
+        runs = run_folders(p)
         if not runs:
-            raise CdemInputError("holds no run folders (no modelresults files in it or its subfolders)", p)
+            raise CdemInputError("holds no run folders (no increments, summary or runtime file in it or its "
+                                 "subfolders)", p)
         out += runs
     return out
 
@@ -105,8 +105,8 @@ def calibrate(sweep_dir, out_dir, sigma_3: str = "confining") -> dict:
     from cdem_post.render.calibration import write_calibration
 
     runs = [open_run(p) for p in find_runs([sweep_dir])]
-    biaxial = [r for r in runs if r.parameters.get("boundary") == "biaxial"]
-    repose = [r for r in runs if r.parameters.get("boundary") == "repose-collapse"]
+    biaxial = [r for r in runs if boundary_of(r.parameters) == BIAXIAL]
+    repose = [r for r in runs if boundary_of(r.parameters) == REPOSE]
     if len(biaxial) < 2:
         raise CdemInputError(f"found {len(biaxial)} biaxial runs; a calibration needs biaxial tests at two or more "
                              "confining pressures (cdem-engine sweep --preset biaxial-calibration)", sweep_dir)

@@ -10,6 +10,7 @@ import sys
 from cdem_post import __version__
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.commands import Commands
+from cdem_post.shared.defaults import DEFAULT_LAG, DEFAULT_MAX_CONDITION, TABLES
 
 EPILOG = """examples:
   cdem-post import sample_runs/normal-fault
@@ -67,7 +68,8 @@ def add_increment_options(p, reference=True, frame=False):
         p.add_argument("--reference", default="total",
                        help="total (end of equilibration, default), incremental (--lag increments before) "
                             "or a 0-based index")
-        p.add_argument("--lag", type=int, default=5, help="increments back for --reference incremental (default 5)")
+        p.add_argument("--lag", type=int, default=DEFAULT_LAG,
+                       help=f"increments back for --reference incremental (default {DEFAULT_LAG})")
     if frame:
         p.add_argument("--frame", choices=["eulerian", "lagrangian"], default="eulerian",
                        help="positions of the current increment (eulerian, default) or of the reference")
@@ -143,19 +145,16 @@ def cmd_import(args) -> int:
 
 @command
 def declare_analysis(sp) -> None:
-    for name, text in (("displacement", "element displacement since a reference (m)"),
-                       ("strain", "finite strain by least squares over neighbours"),
-                       ("stress", "principal stresses from the stress columns (Pa)"),
-                       ("uplift", "uplift/subsidence: total vertical displacement (m)")):
+    for name, (text, reference) in TABLES.items():
         p = command.sub(sp, name, f"{text}, one CSV row per element", f"Compute {text} for one increment and write a "
                 "CSV table with one row per element (columns named with units).")
         p.add_argument("path", help="run folder, store or displacement table")
-        add_increment_options(p, reference=name != "stress", frame=name == "strain")
+        add_increment_options(p, reference=reference, frame=name == "strain")
         if name == "strain":
             p.add_argument("--cutoff", type=float, help="neighbour distance (m); default 2 x the maximum radius")
             p.add_argument("--include-walls", action="store_true", help="fit and use wall elements too")
-            p.add_argument("--max-condition", type=float, default=50.0,
-                           help="fits with a larger condition number are flagged (default 50)")
+            p.add_argument("--max-condition", type=float, default=DEFAULT_MAX_CONDITION,
+                           help=f"fits with a larger condition number are flagged (default {DEFAULT_MAX_CONDITION:g})")
         p.add_argument("--out", help="CSV file to write (default: standard output)")
         add_reader_options(p)
         p.set_defaults(func=cmd_analysis, analysis=name)
@@ -230,7 +229,8 @@ def declare_export_series(sp) -> None:
         p.add_argument("--increments", default="all", help=series_help)
         p.add_argument("--reference", default="total", help="total (end of equilibration, default), incremental "
                        "(--lag increments before) or a 0-based index")
-        p.add_argument("--lag", type=int, default=5, help="increments back for --reference incremental (default 5)")
+        p.add_argument("--lag", type=int, default=DEFAULT_LAG,
+                       help=f"increments back for --reference incremental (default {DEFAULT_LAG})")
         p.add_argument("--quantities", help=quantity_help)
         if name == "export-vtk":
             p.add_argument("--faults", action="store_true", help="also the measured fault traces and horizons as "
@@ -271,8 +271,8 @@ def declare_structure(sp) -> None:
     p.add_argument("path", help="run folder, store or displacement table")
     p.add_argument("--increment", default="last", help="last (default), all, an index, 3,7,last, a range 2-10 or a "
                    "slice 2:10:2 (0-based); fault identities and histories follow the increments given")
-    p.add_argument("--lag", type=int, default=5, help="increments back for the incremental strain that tells "
-                   "active and new faults (default 5)")
+    p.add_argument("--lag", type=int, default=DEFAULT_LAG, help="increments back for the incremental strain that "
+                   f"tells active and new faults (default {DEFAULT_LAG})")
     p.add_argument("--out", required=True, help="folder for the tables (created)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines written when stderr is not a terminal)")
     add_reader_options(p)

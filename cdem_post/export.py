@@ -24,6 +24,7 @@ from cdem_post.shared.files import atomic_write, in_existing_folder, write_csv  
 from cdem_post.analysis.displacement import displacement, parse_increments, resolve_index
 from cdem_post.analysis.quantities import QUANTITIES, check_stress, columns, quantity
 from cdem_post.errors import CdemInputError
+from cdem_post.shared.defaults import DEFAULT_LAG
 from cdem_post.run import Run
 
 LAYOUTS = ("points", "cdem")
@@ -39,7 +40,7 @@ class ExportResult:
 
 
 def sspx_table(run: Run, current=-1, reference="total", layout: str = "points", frame: str = "eulerian",
-               include_walls: bool = False, lag: int = 5) -> tuple[pd.DataFrame, int, int]:
+               include_walls: bool = False, lag: int = DEFAULT_LAG) -> tuple[pd.DataFrame, int, int]:
     """The rows of an SSPX export: (table, skipped_absent, skipped_walls)."""
     if layout not in LAYOUTS:
         raise CdemInputError(f"layout {layout!r}: expected 'points' (x y ux uy) or 'cdem' (layer x0 y0 ux uy radius)")
@@ -71,7 +72,7 @@ def format_sspx(table: pd.DataFrame, layout: str) -> str:
 
 
 def export_sspx(run: Run, path, current=-1, reference="total", layout: str = "points",
-                frame: str = "eulerian", include_walls: bool = False, lag: int = 5) -> ExportResult:
+                frame: str = "eulerian", include_walls: bool = False, lag: int = DEFAULT_LAG) -> ExportResult:
     """Write an SSPX table (atomically); returns what was written and what was left out."""
     table, absent, walls = sspx_table(run, current, reference, layout, frame, include_walls, lag)
     path = in_existing_folder(path)
@@ -113,7 +114,7 @@ def _quantity_names(run: Run, quantities) -> tuple[str, ...]:
     return tuple(n for n in QUANTITIES if n in names)
 
 
-def point_data(run: Run, current: int, reference="total", quantities=None, lag: int = 5) -> dict[str, np.ndarray]:
+def point_data(run: Run, current: int, reference="total", quantities=None, lag: int = DEFAULT_LAG) -> dict[str, np.ndarray]:
     """Per-element arrays of increment ``current`` for the exports: ``id`` (row + 1), ``radius_m``,
     ``layer``, ``is_wall`` and the columns of the ``quantities`` (SI; NaN where undefined)."""
     inc = run[current]
@@ -176,7 +177,7 @@ class SeriesResult:
     absent: int  # element rows left out, over all exported increments (absent elements)
 
 
-def to_vtk(run: Run, out_dir, increments="all", reference="total", quantities=None, lag: int = 5,
+def to_vtk(run: Run, out_dir, increments="all", reference="total", quantities=None, lag: int = DEFAULT_LAG,
            name: str | None = None, progress: bool | None = None, faults: bool = False) -> SeriesResult:
     """One VTK file per increment and a ParaView collection (``.pvd``) of them.
 
@@ -299,7 +300,7 @@ def format_dump_frame(timestep: int, x, y, data: dict[str, np.ndarray], box) -> 
     return header + rows
 
 
-def to_dump(run: Run, path, increments="all", reference="total", quantities=None, lag: int = 5,
+def to_dump(run: Run, path, increments="all", reference="total", quantities=None, lag: int = DEFAULT_LAG,
             progress: bool | None = None) -> SeriesResult:
     """A multi-frame LAMMPS text dump that OVITO and LAMMPS read.
 

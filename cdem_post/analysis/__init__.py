@@ -9,11 +9,12 @@ from cdem_post.analysis.strain import strain, strain_arrays
 from cdem_post.analysis.stress import principal_stress, region_average_stress, stress
 from cdem_post.analysis.structures import Structure, StructureRules, structure
 from cdem_post.analysis.uplift import symmetric_limits, uplift
+from cdem_post.shared import defaults
 
-#: the per-element tables, by name (the CLI's analysis commands and cdem-post batch): each takes
-#: (run, current, reference=..., lag=...) but stress, which needs no reference: (run, current)
-TABLES = {"displacement": displacement, "strain": strain, "stress": stress, "uplift": uplift}
-NEEDS_REFERENCE = {"displacement": True, "strain": True, "stress": False, "uplift": True}
+#: the per-element tables' functions, by name (:data:`cdem_post.shared.defaults.TABLES`): each takes
+#: (run, current, reference=..., lag=...), or (run, current) where it needs no reference (stress)
+TABLES = {name: globals()[name] for name in defaults.TABLES}
+NEEDS_REFERENCE = {name: reference for name, (_, reference) in defaults.TABLES.items()}
 
 __all__ = ["TABLES", "NEEDS_REFERENCE", "displacement", "resolve_reference", "strain", "strain_arrays", "stress", "principal_stress",
            "region_average_stress", "uplift", "symmetric_limits", "structure", "Structure", "StructureRules"]

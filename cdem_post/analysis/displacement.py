@@ -13,10 +13,10 @@ import pandas as pd
 from numba import njit, prange
 
 from cdem_post.errors import CdemInputError
+from cdem_post.shared.defaults import DEFAULT_LAG
 from cdem_post.run import Increment, Run, is_present
 
 REFERENCE_KINDS = ("total", "incremental")
-DEFAULT_LAG = 5
 
 
 def resolve_index(run: Run, index, what: str = "increment") -> int:

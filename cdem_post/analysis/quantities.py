@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cdem_post.errors import CdemInputError
+from cdem_post.shared.defaults import DEFAULT_LAG
 from cdem_post.run import Run
 
 
@@ -156,12 +157,12 @@ def check_stress(run: Run, names) -> None:
                              "--columns)", run.path)
 
 
-def columns(run: Run, current: int, name: str, reference="total", lag: int = 5) -> dict[str, np.ndarray]:
+def columns(run: Run, current: int, name: str, reference="total", lag: int = DEFAULT_LAG) -> dict[str, np.ndarray]:
     """The SI columns of quantity ``name`` for every element of increment ``current``."""
     return quantity(name).compute(run, current, reference, lag)
 
 
-def values(run: Run, current: int, name: str, reference="total", lag: int = 5) -> np.ndarray:
+def values(run: Run, current: int, name: str, reference="total", lag: int = DEFAULT_LAG) -> np.ndarray:
     """The quantity's colouring column, SI, one value per element."""
     q = quantity(name)
     return q.compute(run, current, reference, lag)[q.color_column]
@@ -172,7 +173,7 @@ def label(name: str) -> str:
     return QUANTITIES[name].label if name in QUANTITIES else name
 
 
-def display_values(run: Run, current: int, name: str, reference="total", lag: int = 5) -> np.ndarray:
+def display_values(run: Run, current: int, name: str, reference="total", lag: int = DEFAULT_LAG) -> np.ndarray:
     """:func:`values` in the display unit (MPa for stresses)."""
     q = quantity(name)
     v = values(run, current, name, reference, lag)

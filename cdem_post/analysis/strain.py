@@ -48,12 +48,11 @@ from cdem_post.analysis.displacement import (element_columns, paired_displacemen
 from cdem_post.shared.cells import cell_list, masked_bounds
 from cdem_post.shared.scratch import scratch
 from cdem_post.errors import CdemInputError
+from cdem_post.shared.defaults import DEFAULT_LAG, DEFAULT_MAX_CONDITION
 from cdem_post.run import Run
 
 FRAMES = ("eulerian", "lagrangian")
 MIN_NEIGHBOURS = 3
-SINGULAR_CONDITION = 1e12
-DEFAULT_MAX_CONDITION = 50.0
 
 
 #: fast-math flags that keep NaN and inf semantics (no 'nnan', no 'ninf')
@@ -63,7 +62,6 @@ _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 QUANTITIES = ("dudx", "dudy", "dvdx", "dvdy", "exx", "exy", "eyy", "e1", "e2", "s1", "s2", "s1_angle_deg",
               "s2_angle_deg", "dilatation", "gamma_max", "gamma_max_inplane", "rotation_deg", "jacobian",
               "neighbours", "condition_number")
-_NQ = len(QUANTITIES)
 #: what the light kernel computes (the quantities of a picture: γmax, the dilatation) and the fit's
 #: own figures that decide whether it is well conditioned
 LIGHT = ("gamma_max", "dilatation", "jacobian", "condition_number", "neighbours")
@@ -415,7 +413,7 @@ def max_radius_of(run: Run, *increments) -> float:
 
 def strain_arrays(run: Run, current=-1, reference="total", frame: str = "eulerian",
                   cutoff_m: float | None = None, include_walls: bool = False,
-                  max_condition: float = DEFAULT_MAX_CONDITION, lag: int = 5, fields=None):
+                  max_condition: float = DEFAULT_MAX_CONDITION, lag: int = DEFAULT_LAG, fields=None):
     """Strain of increment ``current`` against a reference: (current, reference, dict of arrays).
 
     The dict holds :data:`QUANTITIES` (or, when ``fields`` are all in :data:`LIGHT`, only those) and
@@ -471,7 +469,7 @@ def _fit_flags(condition, jacobian, max_condition):
 
 
 def strain(run: Run, current=-1, reference="total", frame: str = "eulerian", cutoff_m: float | None = None,
-           include_walls: bool = False, max_condition: float = DEFAULT_MAX_CONDITION, lag: int = 5) -> pd.DataFrame:
+           include_walls: bool = False, max_condition: float = DEFAULT_MAX_CONDITION, lag: int = DEFAULT_LAG) -> pd.DataFrame:
     """Strain of every element of increment ``current`` (see :func:`strain_arrays` and the module doc).
 
     Returns

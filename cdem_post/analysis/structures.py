@@ -51,13 +51,14 @@ from scipy import ndimage as ndi
 from scipy.spatial import cKDTree
 
 from cdem_post.analysis import faults as fl
-from cdem_post.analysis.displacement import DEFAULT_LAG, paired_displacements, parse_increments, resolve_index
+from cdem_post.analysis.displacement import paired_displacements, parse_increments, resolve_index
 from cdem_post.analysis.fields import ElementGrid, element_grid
 from cdem_post.analysis.quantities import values
 from cdem_post.analysis.strain import max_radius_of
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
 from cdem_post.shared.geometry import envelope
+from cdem_post.shared.defaults import DEFAULT_LAG
 from cdem_post.shared.model import PREGROWTH_LAYERS
 
 __all__ = ["StructureRules", "Structure", "structure", "summary_table", "FAULT_COLUMNS"]

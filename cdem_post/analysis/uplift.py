@@ -11,9 +11,10 @@ import pandas as pd
 
 from cdem_post.analysis.displacement import displacement_arrays, element_columns
 from cdem_post.run import Run
+from cdem_post.shared.defaults import DEFAULT_LAG
 
 
-def uplift(run: Run, current=-1, reference="total", lag: int = 5) -> pd.DataFrame:
+def uplift(run: Run, current=-1, reference="total", lag: int = DEFAULT_LAG) -> pd.DataFrame:
     """Vertical displacement (m) of every element of increment ``current`` since the reference.
 
     Returns

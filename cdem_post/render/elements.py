@@ -22,7 +22,7 @@ from matplotlib.collections import LineCollection
 from cdem_post.analysis.uplift import symmetric_limits
 from cdem_post.render.raster import TrueSizeDisks
 from cdem_post.run import Increment
-from cdem_post.shared.model import PREGROWTH_LAYERS, weak_layers
+from cdem_post.shared.model import BIAXIAL, PREGROWTH_LAYERS, REPOSE, boundary_of, weak_layers
 
 YELLOW = mcolors.to_rgba("#f2c230")
 RED = mcolors.to_rgba("#c0392b")
@@ -171,16 +171,14 @@ def scale_bar(ax, length_m: float | None = None):
 
 def counter_text(inc: Increment, run_parameters: dict) -> str:
     """'increment N · displacement D m' (axial strain for biaxial, time for repose tests)."""
-    boundary = str(run_parameters.get("boundary", ""))
+    boundary = boundary_of(run_parameters)
     parts = [f"increment {inc.number}"]
     if inc.displacement is not None:
-        if boundary == "biaxial":
+        if boundary == BIAXIAL:
             parts.append(f"axial strain {inc.displacement:.3f}")
-        elif boundary == "repose-collapse":
-            pass
-        else:
+        elif boundary != REPOSE:
             parts.append(f"displacement {inc.displacement:,.0f} m")
-    if inc.time is not None and (boundary == "repose-collapse" or inc.displacement is None):
+    if inc.time is not None and (boundary == REPOSE or inc.displacement is None):
         parts.append(f"time {inc.time:,.0f} s")
     return "  ·  ".join(parts)
 

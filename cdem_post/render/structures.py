@@ -65,9 +65,3 @@ def plot_throw_history(ax, result, x: str = "displacement_m"):
         ax.legend(fontsize=8, ncol=max(1, len(lines) // 8 + 1))
     ax.grid(alpha=0.3)
     return lines
-
-
-def draw_structure(ax, result, horizons: bool = True, labels: bool = True):
-    """Faults (and horizons) of one increment's :class:`~cdem_post.analysis.structures.Structure`."""
-    artists = draw_horizons(ax, result.horizons) if horizons else []
-    return artists + draw_faults(ax, result.faults, labels)

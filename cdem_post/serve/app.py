@@ -41,6 +41,7 @@ from cdem_post.render.compare import displacements, nearest_increment
 from cdem_post.analysis.quantities import QUANTITIES, display_values, label
 from cdem_post.serve.drawing import (BACKENDS, COLORS, drawing_figure, element_data, empty_elements, empty_faults,
                                      fault_data, fit_data, free_box, keep_scale, layer_legend, palette, view_source)
+from cdem_post.shared.model import BIAXIAL, REPOSE, boundary_of
 from cdem_post.shared.runfolder import request_stop
 
 __all__ = ["Page", "make_document", "BACKENDS", "COLORS", "element_data", "fault_data"]
@@ -391,12 +392,11 @@ def make_document(doc, registry, backend: str = "webgl") -> Page:
 
 
 def _is_biaxial(run) -> bool:
-    return str(run.parameters.get("boundary", "")) == "biaxial" and run[-1].has_stress
+    return boundary_of(run.parameters) == BIAXIAL and run[-1].has_stress
 
 
 def _series(run):
     """(x label, y label, x, y) of a run's time-series panel (module docstring)."""
-    boundary = str(run.parameters.get("boundary", ""))
     if _is_biaxial(run):
         from cdem_post.analysis.calibration import biaxial_curve
 
@@ -404,7 +404,7 @@ def _series(run):
         return ("axial strain", "differential stress (MPa)", c["axial_strain"].to_numpy(),
                 c["differential_stress_pa"].to_numpy() / 1e6)
     idx = np.arange(len(run), dtype=float)
-    if boundary == "repose-collapse":
+    if boundary_of(run.parameters) == REPOSE:
         return "increment", "model time (s)", idx, np.array([np.nan if r.time is None else r.time for r in run])
     return "increment", "boundary displacement (m)", idx, np.array(
         [np.nan if r.displacement is None else r.displacement for r in run])

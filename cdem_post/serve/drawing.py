@@ -12,6 +12,7 @@ import numpy as np
 from cdem_post.render import elements as el
 from cdem_post.analysis.quantities import display_values
 from cdem_post.render.figure import element_colors
+from cdem_post.shared.model import has_weak_interval
 
 COLORS = ("layer", "displacement", "gamma_max", "uplift", "sigma_1")
 BACKENDS = ("webgl", "canvas")
@@ -117,7 +118,7 @@ def layer_legend(params: dict, runs) -> str:
     if (layers > el.PREGROWTH_LAYERS).any():
         items += [swatch(el.GROWTH_LOWER[0], "growth strata, lower sequence"),
                   swatch(el.GROWTH_UPPER[0], "upper sequence")]
-    if str(params.get("weak_interval", "none")) in ("lower", "upper"):
+    if has_weak_interval(params.get("weak_interval", "none")):
         items.append(swatch(el.YELLOW, f"weak interval ({params.get('weak_interval')}, translucent)", 0.45))
     items.append(swatch(el.WALL, "walls (layer ≤ 0)"))
     return "<div style='font-size:12px'><b>layers</b>: " + "".join(items) + "</div>"

@@ -15,16 +15,13 @@ and the page refer to runs by name only, so nothing from a request reaches the f
 
 from __future__ import annotations
 
-import fnmatch
 import os
 import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 
 from cdem_post.errors import CdemInputError
-from cdem_post.readers.cdem2d import DEFAULT_PATTERN
-from cdem_post.shared.runfolder import PARAMETERS_FILE, RUNTIME_FILE
-from cdem_post.shared.runfolder import run_status
+from cdem_post.shared.runfolder import is_run_folder, run_folders, run_status
 
 
 @dataclass
@@ -44,16 +41,6 @@ class RunRow:
 
     def as_json(self) -> dict:
         return asdict(self)
-
-
-def is_run_folder(path: str) -> bool:
-    """A folder with increment files (cdem2D's names), a summary or a runtime file."""
-    try:
-        names = os.listdir(path)
-    except OSError:
-        return False
-    return any(fnmatch.fnmatch(n, DEFAULT_PATTERN) for n in names) or PARAMETERS_FILE in names or \
-        RUNTIME_FILE in names
 
 
 @dataclass
@@ -80,15 +67,7 @@ class Registry:
     def folders(self) -> list[str]:
         out = []
         for p in self.paths:
-            if is_run_folder(p):
-                out.append(p)
-                continue
-            try:
-                subs = sorted(os.path.join(p, d) for d in os.listdir(p) if os.path.isdir(os.path.join(p, d)))
-            except OSError:
-                continue
-            runs = [s for s in subs if is_run_folder(s)]
-            out += runs if runs else [p]  # a folder with no runs shows as an error row
+            out += run_folders(p) or [p]  # a folder with no runs shows as an error row
         return out
 
     @staticmethod

@@ -4,6 +4,9 @@
   the numbering above them; walls are layer 0 (any layer <= 0 is a wall).
 - The weak interval: the lowest (``lower``) or highest (``upper``) round(24 × portion / 100)
   pre-growth layers.
+- The boundary conditions (runtime key ``boundary``, recorded in the summary): two of them measure
+  their increments in something else than the boundary's displacement (a biaxial test in axial strain,
+  a repose test in model time).
 """
 
 from __future__ import annotations
@@ -11,6 +14,10 @@ from __future__ import annotations
 import numpy as np
 
 PREGROWTH_LAYERS = 24
+BIAXIAL = "biaxial"
+REPOSE = "repose-collapse"
+BOUNDARIES = ("normal-fault", "reverse-fault", "caldera", "piston", "detachment", REPOSE, BIAXIAL)
+#: where a weak interval can be: none, or the lowest or highest pre-growth layers
 WEAK_INTERVALS = ("none", "lower", "upper")
 
 
@@ -18,9 +25,19 @@ def weak_layers(layer, where: str, portion_percent: float) -> np.ndarray:
     """True for elements of the weak interval ``where`` (none | lower | upper) of ``portion_percent``
     % of the pre-growth layers, from their layer numbers."""
     layer = np.asarray(layer)
-    if where not in ("lower", "upper"):
+    if not has_weak_interval(where):
         return np.zeros(layer.shape, bool)
     n = int(round(PREGROWTH_LAYERS * float(portion_percent) / 100.0))
     if where == "lower":
         return (layer >= 1) & (layer <= n)
     return (layer > PREGROWTH_LAYERS - n) & (layer <= PREGROWTH_LAYERS)
+
+
+def boundary_of(parameters) -> str:
+    """The boundary condition a run's summary records ('' where it records none: a cdem2D folder)."""
+    return str(parameters.get("boundary", "") or "")
+
+
+def has_weak_interval(where) -> bool:
+    """Whether a ``weak_interval`` setting (runtime or model parameters) names one."""
+    return str(where).lower() in WEAK_INTERVALS[1:]

@@ -10,6 +10,7 @@ not a signal, so a run on a cluster node can be stopped from a login node over a
 from __future__ import annotations
 
 import datetime
+import fnmatch
 import os
 from collections.abc import Mapping
 
@@ -30,10 +31,39 @@ COMPLETE_MARKER = "run_complete.txt"
 FAILED_MARKER = "run_failed.txt"
 STOPPED_MARKER = "run_stopped.txt"
 STOP_REQUEST = "stop_requested.txt"
-#: what :func:`run_status` says: running (or about to start), or ended
-STATUSES = ("running", "complete", "failed", "stopped")
 #: the marker of each ended status, in the order they are looked for (a failure wins)
 STATUS_MARKERS = {"failed": FAILED_MARKER, "complete": COMPLETE_MARKER, "stopped": STOPPED_MARKER}
+
+
+def increment_files(folder: str | os.PathLike) -> list[str]:
+    """The names of the increment files in a folder (none if it is not a folder)."""
+    try:
+        return [n for n in os.listdir(folder) if fnmatch.fnmatch(n, INCREMENT_PATTERN)]
+    except OSError:
+        return []
+
+
+def is_run_folder(folder: str | os.PathLike) -> bool:
+    """A run folder: one with increment files, a summary or a runtime file (a run that has just started
+    has only the last two)."""
+    try:
+        names = set(os.listdir(folder))
+    except OSError:
+        return False
+    return bool(increment_files(folder)) or PARAMETERS_FILE in names or RUNTIME_FILE in names
+
+
+def run_folders(path: str | os.PathLike) -> list[str]:
+    """The run folders at ``path`` (absolute): the folder itself if it is one, else the run folders
+    directly inside it (maybe none)."""
+    path = os.path.abspath(os.fspath(path))
+    if is_run_folder(path):
+        return [path]
+    try:
+        subs = sorted(os.path.join(path, d) for d in os.listdir(path) if os.path.isdir(os.path.join(path, d)))
+    except OSError:
+        return []
+    return [s for s in subs if is_run_folder(s)]
 
 
 def run_status(folder: str | os.PathLike) -> str:
