@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -189,6 +190,14 @@ def expected_faults(p: SyntheticFault, horizons=None, end_fraction: float = 0.2)
              "dip_base_deg": base_dip + 0.5 * end_fraction * span, "throw_m": fy - hy, "heave_m": hx - fx}]
 
 
+@lru_cache(maxsize=4)
+def _packing(width_m: float, height_m: float, unit_scaling_m: float, fraction: float, seed: int):
+    """The packing of a synthetic run, kept for the next run of the same box (faults of several kinds
+    over one packing: each takes seconds to pack)."""
+    return relaxed_packing(width_m, height_m, np.array(RADII_UNITS) * unit_scaling_m, fraction,
+                           np.random.default_rng(seed))
+
+
 def write_synthetic(folder: str | os.PathLike, p: SyntheticFault = SyntheticFault()) -> str:
     """Write the synthetic run folder; returns its path."""
     problems = p.problems()
@@ -196,9 +205,7 @@ def write_synthetic(folder: str | os.PathLike, p: SyntheticFault = SyntheticFaul
         raise CdemInputError("synthetic run: " + "; ".join(problems))
     folder = os.fspath(folder)
     os.makedirs(folder, exist_ok=True)
-    rng = np.random.default_rng(p.seed)
-    x, y, r = relaxed_packing(p.width_m, p.height_m, np.array(RADII_UNITS) * p.unit_scaling_m,
-                              p.packing_fraction, rng)
+    x, y, r = (a.copy() for a in _packing(p.width_m, p.height_m, p.unit_scaling_m, p.packing_fraction, p.seed))
     layer = np.minimum((y / (p.height_m / PREGROWTH_LAYERS)).astype(np.int64) + 1, PREGROWTH_LAYERS)
     wr = float(r.max())
     wx, wy, side = wall_elements(p.width_m, p.height_m, wr)

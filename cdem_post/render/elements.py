@@ -151,7 +151,8 @@ def draw_axes(ax, x, y, angle_deg, length, color="k", max_axes: int = 3000, line
 
 
 def scale_bar(ax, length_m: float | None = None):
-    """A scale bar in the lower left, in km (or m below 1 km)."""
+    """A scale bar in km (or m below 1 km), above the axes at their right end: outside the model, which
+    in a wide run (cdem's 100 x 7.5-unit box, FTB.txt) fills the axes to a margin thinner than a bar."""
     from matplotlib.offsetbox import AnchoredOffsetbox, AuxTransformBox, TextArea, VPacker
     from matplotlib.patches import Rectangle
 
@@ -164,7 +165,8 @@ def scale_bar(ax, length_m: float | None = None):
     box = AuxTransformBox(ax.transData)
     box.add_artist(Rectangle((0, 0), length_m, 0, ec="k", lw=2.5))
     pack = VPacker(children=[box, TextArea(label)], align="center", pad=0, sep=3)
-    anchored = AnchoredOffsetbox(loc="lower left", child=pack, frameon=False, pad=0.4, borderpad=0.5)
+    anchored = AnchoredOffsetbox(loc="lower right", child=pack, frameon=False, pad=0.1, borderpad=0.2,
+                                 bbox_to_anchor=(1.0, 1.0), bbox_transform=ax.transAxes)
     ax.add_artist(anchored)
     return anchored
 

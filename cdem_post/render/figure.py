@@ -123,7 +123,7 @@ def fixed_axes(fig, colorbar: bool = False):
     layout pass. Live previews and animation frames use it; :func:`render_png` by default lays
     out with matplotlib's constrained layout instead."""
     w, h = fig.get_size_inches()
-    left, bottom, top = 0.85, 0.55, 0.15
+    left, bottom, top = 0.85, 0.55, 0.45  # top: the scale bar stands above the axes
     right = 1.3 if colorbar else 0.2
     ax = fig.add_axes((left / w, bottom / h, max(1 - (left + right) / w, 0.1), max(1 - (bottom + top) / h, 0.1)))
     cax = fig.add_axes((1 - 1.05 / w, 0.15, 0.12 / w, 0.7)) if colorbar else None

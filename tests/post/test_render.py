@@ -108,16 +108,62 @@ def test_zoom_keeps_true_size():
     assert counts[1] / counts[0] == pytest.approx(4.0, rel=0.05)
 
 
-def test_render_png_of_a_sample_with_overlays(tmp_path):
+def test_the_overlays_are_in_the_picture_where_the_model_moved():
+    """Displacement vectors and extension axes (black) drawn over the normal-fault sample: each adds dark
+    pixels to the picture, inside the model's frame, the two in different places; the vectors (total
+    displacement) lie mostly over the hanging wall, the axes (strain) mostly along the fault zone."""
     from tests.conftest import REPO
 
     run = cdem_post.open(REPO / "sample_runs" / "normal-fault", use_store=False)
-    out = render_png(run, tmp_path / "g.png", -1, "gamma_max", extension_axes=True, vectors=True)
-    from PIL import Image
+    _, ax, _, plain = rendered(run, -1, color="layer")
+    added = {}
+    for name in ("vectors", "extension_axes"):
+        _, _, scene, img = rendered(run, -1, color="layer", **{name: True})
+        assert scene.overlays  # the vectors come with their key
+        changed = np.abs(img - plain).sum(axis=2) > 60
+        dark = changed & (img.sum(axis=2) < 350)  # black lines, their antialiased edges over the disks
+        assert dark.sum() > 2000 and dark.sum() > 0.6 * changed.sum(), (name, dark.sum(), changed.sum())
+        rows, cols = np.nonzero(dark)
+        x, y = ax.transData.inverted().transform(np.column_stack([cols, img.shape[0] - rows])).T
+        added[name] = (dark, x, y)
+    inc = run[-1]
+    free = ~inc.is_wall
+    assert all(inc.x[free].min() - 300 < np.median(x) < inc.x[free].max() + 300 for _, x, _ in added.values())
+    overlap = (added["vectors"][0] & added["extension_axes"][0]).sum()
+    assert overlap < 0.5 * min(v[0].sum() for v in added.values())
+    # the fault meets the base at x = 4000 m and dips 60° to +x: the hanging wall lies right of its trace
+    trace = lambda y: 4000.0 - y / np.tan(np.radians(60.0))  # noqa: E731
+    _, vx, vy = added["vectors"]
+    assert np.mean(vx > trace(vy)) > 0.7
+    _, sx, sy = added["extension_axes"]
+    assert np.median(np.abs(sx - trace(sy))) < np.median(np.abs(vx - trace(vy)))
 
-    img = np.asarray(Image.open(out))
-    assert img.shape[0] > 300 and img.shape[1] > 600
-    assert len(np.unique(img.reshape(-1, img.shape[2]), axis=0)) > 50  # a colour map, not a blank
+
+def test_the_scale_bar_stands_outside_a_wide_model(tmp_path):
+    """In a wide run (cdem's largest box, 100 x 7.5 km) the scale bar lies above the axes, clear of the
+    model, and inside the figure, in a constrained figure and in a live preview alike."""
+    from matplotlib.offsetbox import AnchoredOffsetbox
+
+    from cdem_post.render.figure import fixed_axes
+
+    gx, gy = np.meshgrid(np.arange(0, 100_000, 250.0), np.arange(0, 7_500, 250.0))
+    run = cdem_post.from_arrays([dict(x=gx.ravel(), y=gy.ravel(), radius=np.full(gx.size, 110.0),
+                                      layer=np.ones(gx.size, int))])
+    fig = Figure(figsize=(10, 2.5), layout="constrained")
+    canvas = FigureCanvasAgg(fig)
+    axes = [fig.add_subplot()]
+    fixed = Figure(figsize=(10, 2.5))
+    FigureCanvasAgg(fixed)
+    axes.append(fixed_axes(fixed)[0])
+    for ax in axes:
+        scene = draw_increment(ax, run, 0)
+        (bar,) = [a for a in scene.overlays if isinstance(a, AnchoredOffsetbox)]
+        ax.figure.canvas.draw()
+        box = bar.get_window_extent(ax.figure.canvas.get_renderer())
+        frame = ax.get_window_extent()
+        assert box.y0 >= frame.y1 - 1  # above the axes: nowhere over the model
+        assert box.y1 <= ax.figure.bbox.y1 + 1 and box.x1 <= ax.figure.bbox.x1 + 1  # and in the picture
+    assert canvas is fig.canvas
 
 
 def _image_of(draw, size=(6, 3), lim=((-100.0, 1100.0), (-100.0, 500.0))):
@@ -158,31 +204,47 @@ def test_raster_disks_match_the_vector_collection_pixel_for_pixel():
     assert np.abs(painted[int(ax_px - py), int(px)] - np.array(el.RED[:3]) * 255).sum() < 10
 
 
-def test_painting_in_bands_gives_the_same_image_for_any_band_and_thread_count():
-    """Translucent disks overlapping across band edges: every band count (1 = one serial pass) and
-    thread count paints the same bytes, and a lone opaque disk still covers pi R^2 pixels."""
-    import numba
-
-    from cdem_post.render.raster import paint_disks
-
+def _band_case():
     rng = np.random.default_rng(5)
     n, h, w = 400, 37, 90
     px, py = rng.uniform(-4, w + 4, n), rng.uniform(-4, h + 4, n)
     rx = rng.uniform(0.4, 7.0, n)
     ry = rx * rng.uniform(0.7, 1.3, n)
     rgba = rng.uniform(0, 1, (n, 4)).astype(np.float32)
+    return h, w, px, py, rx, ry, rgba
+
+
+def test_painting_in_bands_gives_the_same_image_for_any_band_count():
+    """Translucent disks overlapping across band edges: every band count (1 = one serial pass) paints
+    the same bytes, and a lone opaque disk still covers pi R^2 pixels."""
+    from cdem_post.render.raster import paint_disks
+
+    h, w, px, py, rx, ry, rgba = _band_case()
     one = paint_disks(h, w, px, py, rx, ry, rgba, 1)
-    threads = numba.get_num_threads()
-    try:
-        for t in {1, min(2, numba.config.NUMBA_NUM_THREADS)}:
-            numba.set_num_threads(t)
-            for bands in (2, 3, 16, h, 500):
-                np.testing.assert_array_equal(paint_disks(h, w, px, py, rx, ry, rgba, bands), one)
-    finally:
-        numba.set_num_threads(threads)
+    for bands in (2, 3, 16, h, 500):
+        np.testing.assert_array_equal(paint_disks(h, w, px, py, rx, ry, rgba, bands), one)
     lone = paint_disks(60, 60, np.array([30.0]), np.array([29.5]), np.array([12.0]), np.array([12.0]),
                        np.array([[1, 0, 0, 1]], np.float32), 7)
     assert lone[..., 3].sum() / 255.0 == pytest.approx(np.pi * 12.0 ** 2, rel=0.01)
+
+
+def test_painting_gives_the_same_image_on_one_and_two_threads():
+    import numba
+
+    from cdem_post.render.raster import paint_disks
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one numba thread on this machine: a one-versus-two-thread comparison cannot run here")
+    h, w, px, py, rx, ry, rgba = _band_case()
+    threads = numba.get_num_threads()
+    images = []
+    try:
+        for t in (1, 2):
+            numba.set_num_threads(t)
+            images.append(paint_disks(h, w, px, py, rx, ry, rgba, 16))
+    finally:
+        numba.set_num_threads(threads)
+    np.testing.assert_array_equal(images[0], images[1])
 
 
 def test_fixed_layout_keeps_labels_and_colour_bar_inside_the_figure(tmp_path):

@@ -200,20 +200,39 @@ def test_a_run_without_layer_numbers_still_gets_its_faults(synthetic_runs):
 
 
 def test_cli_writes_the_tables(synthetic_runs, tmp_path, capsys):
-    run, _ = synthetic_runs["graben-sharp"]
+    run, p = synthetic_runs["graben-sharp"]
     out = tmp_path / "st"
     assert main(["structure", run.path, "--increment", "all", "--out", str(out), "--no-progress"]) == 0
     printed = capsys.readouterr().out
-    assert "graben width" in printed and "fault" in printed
     faults = pd.read_csv(out / "faults.csv")
     need = ["increment", "fault", "x_top_m", "y_top_m", "x_base_m", "y_base_m", "length_m", "dip_deg", "dip_top_deg",
             "dip_base_deg", "dips_towards", "sense", "throw_m", "heave_m", "active"]
     assert set(need) <= set(faults.columns)
-    assert set(faults.loc[faults["increment"] == len(run) - 1, "dips_towards"]) == {"+x", "-x"}
-    assert {"fault", "nucleated", "last_active", "final_throw_m"} <= set(pd.read_csv(out / "fault_history.csv"))
-    assert list(pd.read_csv(out / "horizons.csv").columns[:5]) == ["increment", "horizon", "piece", "x_m", "y_m"]
+    last = faults[faults["increment"] == len(run) - 1].set_index("fault")
+    # the printed table: one row per fault of the last increment, the numbers of faults.csv, the graben's
+    rows = re.findall(r"^\s*(\d+)\s+(-?\d+)\s+(-?\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([+-]x)\s+(\w+)\s+"
+                      r"(-?\d+)\s+(-?\d+)\s+(\d+)\s+(yes|no)$", printed, re.M)
+    assert len(rows) == len(last) == 2
+    for fid, x_top, _, dip, *_, towards, sense, throw, heave, length, active in rows:
+        f = last.loc[int(fid)]
+        assert (towards, sense, active) == (f["dips_towards"], f["sense"], "yes" if f["active"] else "no")
+        assert (int(x_top), float(dip), int(throw)) == (round(f["x_top_m"]), round(f["dip_deg"], 1), round(f["throw_m"]))
+    expected = {e["dips_towards"]: e for e in expected_faults(p)}
+    assert {r[6] for r in rows} == set(expected) and {r[7] for r in rows} == {"normal"}
+    for r in rows:
+        e = expected[r[6]]
+        assert abs(float(r[3]) - e["dip_deg"]) <= 3.0 and abs(int(r[8]) - e["throw_m"].max()) <= 0.10 * e["throw_m"].max()
+        assert abs(int(r[1]) - e["x_top_m"]) <= 2 * DIAMETER
     summary = pd.read_csv(out / "structure.csv")
     assert len(summary) == len(run) and {"graben_width_m", "taper_deg", "thrusts", "surface_slope_deg"} <= set(summary)
+    width = int(re.search(r"graben width (\d+) m", printed).group(1))
+    assert width == round(summary["graben_width_m"].iloc[-1]) and abs(width - p.graben_width_m) <= 0.05 * p.graben_width_m
+    history = pd.read_csv(out / "fault_history.csv")
+    assert {"fault", "nucleated", "last_active", "final_throw_m"} <= set(history) and len(history) == 2
+    assert list(pd.read_csv(out / "horizons.csv").columns[:5]) == ["increment", "horizon", "piece", "x_m", "y_m"]
+    assert printed.strip().splitlines()[-7:] == [str(out / f"{n}.csv") for n in
+                                                 ("faults", "fault_history", "offsets", "horizons", "surface", "folds",
+                                                  "structure")]
 
 
 def test_cli_bad_input_exits_2(synthetic_runs, tmp_path, capsys):
