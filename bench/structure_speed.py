@@ -73,10 +73,15 @@ def main(argv=None) -> int:
     increments = "0:6" if args.quick else "all"
     if args.quick:
         args.repeat = 1
-    if not os.path.exists(args.ftb):
+    if args.quick and not os.path.exists(args.ftb):  # a clone without ../shared: the growth belt's last increment
+        g = cdem_post.open(args.growth)
+        big = cdem_post.from_arrays([dict(zip(("x", "y", "radius", "layer"), g[k].arrays[:4])) for k in (1, -1)],
+                                    {"max_radius_m": float(g[-1].radius.max())})
+    elif not os.path.exists(args.ftb):
         print(f"FTB.txt not found at {args.ftb}: give --ftb", file=sys.stderr)
         return 2
-    big = tiled_ftb(args.ftb, 1 if args.quick else TARGET_ELEMENTS)
+    else:
+        big = tiled_ftb(args.ftb, 1 if args.quick else TARGET_ELEMENTS)
     t_big, first_big, res = timed(lambda: structure(big, 1, progress=False), args.repeat)
     print(f"{'FTB.txt' if args.quick else '100k'} increment: {len(big[1]):,} elements, {len(res.faults)} faults, "
           f"{res.horizons.groupby('horizon').ngroups} horizons")

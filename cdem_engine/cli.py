@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -29,10 +28,6 @@ EPILOG = """examples:
 #: the commands, declared below each beside its handler
 command = Commands("cdem-engine", "Run 2-D DEM models of tectonic structures "
                    "(the method of cdem/cdem2D) and write run folders (docs/FORMAT.md).", EPILOG, __version__)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    return command.parser()
 
 
 @command
@@ -67,7 +62,7 @@ def declare_run(sp) -> None:
     p.add_argument("--summary-only", action="store_true", help="initialise, write the summary and stop")
     p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
     p.add_argument("--threads", type=int, help="numba threads (default: all cores)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines written when stderr is not a terminal)")
+    command.progress_option(p)
     p.set_defaults(func=cmd_run)
 
 
@@ -152,8 +147,7 @@ def declare_sweep(sp) -> None:
                        help="biaxial tests at 0, 5, 10, 15 and 20 MPa of the material in SWEEP")
     p.add_argument("--with-repose", action="store_true", help="with --preset: add a repose-collapse run")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="with --preset: override a key")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines "
-                   "written when stderr is not a terminal)")
+    command.progress_option(p)
     p.set_defaults(func=cmd_sweep)
 
 
@@ -224,16 +218,7 @@ def cmd_synthetic(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except CdemInputError as exc:
-        print(f"cdem-engine: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("cdem-engine: interrupted; every increment written so far is complete (continue with --resume)",
-              file=sys.stderr)
-        return 130
+    return command.main(argv, "interrupted; every increment written so far is complete (continue with --resume)")
 
 
 if __name__ == "__main__":

@@ -156,7 +156,6 @@ class Sedimentation:
         self.events_total = deform_total // self.every
         self.events = 0  # growth layers deposited so far
         self.sea_level0: float | None = None
-        self.last_deposit = None
 
     def due(self, deform_steps: int) -> bool:
         """Whether a growth layer is due after ``deform_steps`` steps of boundary motion."""
@@ -231,5 +230,4 @@ class Sedimentation:
         state.append(x=nx, y=ny, radius=nr, layer=np.full(nx.size, PREGROWTH_LAYERS + self.events + 1, np.int64),
                      inv_mass=1.0 / (self.params.density * math.pi * nr ** 2))
         state.rebuild()
-        self.last_deposit = (state.n - nx.size, state.n, sea)
         return int(nx.size)

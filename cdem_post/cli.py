@@ -89,8 +89,7 @@ def add_animation_options(p) -> None:
     p.add_argument("--reference", default="total", help="reference for quantities (default total)")
     p.add_argument("--quality", type=int, default=5, help="1 (small) to 10 (best), default 5")
     p.add_argument("--fps", type=float, default=5.0, help="frames per second (default 5)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines "
-                   "written when stderr is not a terminal)")
+    command.progress_option(p)
     add_reader_options(p)
 
 
@@ -114,10 +113,6 @@ command = Commands("cdem-post", "Import, analyse and export 2-D DEM runs "
                    "(cdem2D / cdem-engine run folders, displacement tables).", EPILOG, __version__)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    return command.parser()
-
-
 @command
 def declare_import(sp) -> None:
     p = command.sub(sp, "import", "read a run once into a compact store and print its summary",
@@ -125,7 +120,7 @@ def declare_import(sp) -> None:
             "that reopens in milliseconds. Re-importing a grown folder parses only the new increments.")
     p.add_argument("path", help="run folder or displacement table")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines written when stderr is not a terminal)")
+    command.progress_option(p)
     add_reader_options(p)
     p.set_defaults(func=cmd_import)
 
@@ -235,7 +230,7 @@ def declare_export_series(sp) -> None:
         if name == "export-vtk":
             p.add_argument("--faults", action="store_true", help="also the measured fault traces and horizons as "
                            "poly-lines beside the points (NAME_faults_N.vtu, NAME_horizons_N.vtu and their .pvd)")
-        p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines written when stderr is not a terminal)")
+        command.progress_option(p)
         add_reader_options(p)
         p.set_defaults(func=cmd_export_series, series=name)
 
@@ -274,7 +269,7 @@ def declare_structure(sp) -> None:
     p.add_argument("--lag", type=int, default=DEFAULT_LAG, help="increments back for the incremental strain that "
                    f"tells active and new faults (default {DEFAULT_LAG})")
     p.add_argument("--out", required=True, help="folder for the tables (created)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines written when stderr is not a terminal)")
+    command.progress_option(p)
     add_reader_options(p)
     p.set_defaults(func=cmd_structure)
 
@@ -599,8 +594,7 @@ def declare_batch(sp) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--scheduler", help="address of a running Dask scheduler")
     g.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines "
-                   "written when stderr is not a terminal)")
+    command.progress_option(p)
     p.set_defaults(func=cmd_batch)
 
 
@@ -640,20 +634,7 @@ def cmd_calibrate(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except CdemInputError as exc:
-        print(f"cdem-post: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("cdem-post: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 1
+    return command.main(argv)
 
 
 if __name__ == "__main__":

@@ -15,8 +15,9 @@ The rule (its parameters are the fields of :class:`FaultRules`; lengths in maxim
    (the one-sided fits at a free edge are noisy); widened by ``bridge_r``·r (a void or a kink
    breaks a ridge into pieces) and thinned again to a one-pixel skeleton, whose ends are trimmed by
    as much (the skeleton of the widened band curls into its corners there).
-4. The skeleton becomes a graph (skan): side branches shorter than ``twig_r``·r are pruned, and
-   branches that meet at a junction are one trace where they continue within ``join_angle_deg``.
+4. The skeleton becomes a graph of paths between its ends and junctions (on skan's pixel graph;
+   :class:`SkeletonPaths`): side branches shorter than ``twig_r``·r are pruned, and branches that
+   meet at a junction are one trace where they continue within ``join_angle_deg``.
 5. A trace is a **fault** when it is at least ``min_length_r``·r long, fairly straight (its ends
    at least ``min_straightness`` of its length apart) and its walls moved past each other: the
    displacement sampled ``side_r``·r either side differs along the trace by at least
@@ -126,11 +127,103 @@ def zones(field, solid, level: float, rules: FaultRules) -> np.ndarray:
     return apply_hysteresis_threshold(f, level, rules.peak_factor * level)
 
 
+@njit(cache=True)
+def _edge(indptr, indices, a, b):
+    """The CSR entry of the edge a -> b."""
+    for k in range(indptr[a], indptr[a + 1]):
+        if indices[k] == b:
+            return k
+    return -1
+
+
+@njit(cache=True)
+def _walk(indptr, indices, degrees, visited, node, neighbor, out, m):
+    """Append to ``out`` (from position m) the path that leaves ``node`` towards ``neighbor`` and runs
+    along pixels of degree 2 to the next end or junction (or back round a cycle); returns the new m."""
+    out[m] = node
+    m += 1
+    start = node
+    while not visited[_edge(indptr, indices, node, neighbor)]:
+        visited[_edge(indptr, indices, node, neighbor)] = True
+        visited[_edge(indptr, indices, neighbor, node)] = True
+        out[m] = neighbor
+        m += 1
+        if degrees[neighbor] != 2 or neighbor == start:
+            break
+        first, second = indices[indptr[neighbor]], indices[indptr[neighbor] + 1]
+        node, neighbor = neighbor, (first if first != node else second)
+    return m
+
+
+@njit(cache=True)
+def _paths(indptr, indices, degrees):
+    """Every path of a pixel graph (CSR, symmetric) between its ends and junctions, then its isolated
+    cycles: (path starts, pixel ids), the paths in the order they are found (nodes in index order,
+    each node's edges in CSR order)."""
+    n = degrees.size
+    visited = np.zeros(indices.size, np.bool_)
+    out = np.empty(2 * indices.size + n + 1, np.int64)
+    starts = [0]
+    m = 0
+    for node in range(n):
+        if degrees[node] > 2 or degrees[node] == 1:
+            for k in range(indptr[node], indptr[node + 1]):
+                if not visited[k]:
+                    m = _walk(indptr, indices, degrees, visited, node, indices[k], out, m)
+                    starts.append(m)
+    for node in range(n):  # what is left: isolated cycles
+        if degrees[node] > 0 and not visited[indptr[node]]:
+            m = _walk(indptr, indices, degrees, visited, node, indices[indptr[node]], out, m)
+            starts.append(m)
+    return np.array(starts, np.int64), out[:m]
+
+
+class SkeletonPaths:
+    """A one-pixel skeleton image as paths between its ends (degree 1) and junctions (degree > 2), and
+    its isolated cycles: skan's pixel graph (``skeleton_to_csgraph``, cached kernels) walked by our
+    own cached kernel, in the order and with the branch kinds of skan's ``Skeleton`` and ``summarize``
+    (whose path graph, a numba jitclass, compiles anew in every process: 3 s of each first structure
+    analysis).
+
+    ``src``, ``dst``: the end pixels of each path; ``kind``: 0 end-to-end, 1 junction-to-end, 2
+    junction-to-junction, 3 a cycle; ``length``: the path's length along its pixels (pixels)."""
+
+    def __init__(self, image: np.ndarray):
+        from skan.csr import skeleton_to_csgraph
+
+        self.image = image
+        graph, coords = skeleton_to_csgraph(image)[:2]
+        self.coordinates = np.transpose(coords)  # (row, col) of each pixel of the graph
+        indptr, indices = graph.indptr.astype(np.int64), graph.indices.astype(np.int64)
+        self.degrees = np.diff(indptr)
+        starts, pixels = _paths(indptr, indices, self.degrees)
+        self.paths = [pixels[a:b] for a, b in zip(starts[:-1], starts[1:])]
+        self.src = np.array([p[0] for p in self.paths], np.int64)
+        self.dst = np.array([p[-1] for p in self.paths], np.int64)
+        ds, dd = self.degrees[self.src], self.degrees[self.dst]
+        self.kind = np.where((ds == 1) & (dd == 1), 0, np.where((ds == 1) | (dd == 1), 1, 2))
+        self.kind[self.src == self.dst] = 3
+        self.length = np.array([np.hypot(*np.diff(self.coordinates[p], axis=0).T).sum() for p in self.paths])
+
+    def path_coordinates(self, i: int) -> np.ndarray:
+        """(row, col) of path i's pixels, end to end."""
+        return self.coordinates[self.paths[i]]
+
+    def pruned(self, remove) -> "SkeletonPaths":
+        """The skeleton without the pixels of the paths ``remove`` (their junctions kept), thinned again."""
+        from skimage.morphology import skeletonize
+
+        image = self.image.copy()
+        for i in remove:
+            keep = self.paths[i][self.degrees[self.paths[i]] <= 2]
+            image[tuple(np.round(self.coordinates[keep]).astype(int).T)] = False
+        return SkeletonPaths(skeletonize(image) & image)
+
+
 def skeleton_traces(field, depth_px, zone, level: float, r_px: float, rules: FaultRules) -> list[np.ndarray]:
     """Rules 3 and 4: the traces of the zones' ridges, each an (n, 2) array of (row, col) pixels.
 
     ``depth_px``: each pixel's distance (pixels) to the outside of the model (0 outside)."""
-    import skan
     from skimage.morphology import remove_small_holes, skeletonize
 
     inside = (depth_px > max(rules.edge_r * r_px, 1.0)) & zone
@@ -149,31 +242,26 @@ def skeleton_traces(field, depth_px, zone, level: float, r_px: float, rules: Fau
     skeleton = keep[labels]
     if not skeleton.any():
         return []
-    graph = skan.Skeleton(skeleton)
-    graph, table = _pruned(graph, rules.twig_r * r_px)
+    graph = _pruned(SkeletonPaths(skeleton), rules.twig_r * r_px)
     # the widened band reaches bridge_r beyond a ridge's end, where the skeleton curls into its corner
     trim = max(int(round(rules.bridge_r * r_px)), 1)
-    return [c[trim:-trim] for c in _chains(graph, table, rules.join_angle_deg) if len(c) > 2 * trim + 2]
+    return [c[trim:-trim] for c in _chains(graph, rules.join_angle_deg) if len(c) > 2 * trim + 2]
 
 
-def _pruned(graph, twig_px: float):
+def _pruned(graph: SkeletonPaths, twig_px: float) -> SkeletonPaths:
     """The skeleton graph without junction-to-end branches shorter than ``twig_px``, pruned until none."""
-    import skan
-
     while True:
-        table = skan.summarize(graph, separator="_")
-        twigs = np.flatnonzero((table["branch_type"].to_numpy() == 1)
-                               & (table["branch_distance"].to_numpy() < twig_px))
-        if twigs.size == 0 or twigs.size == len(table):
-            return graph, table
-        graph = graph.prune_paths(twigs)
+        twigs = np.flatnonzero((graph.kind == 1) & (graph.length < twig_px))
+        if twigs.size == 0 or twigs.size == len(graph.paths):
+            return graph
+        graph = graph.pruned(twigs)
 
 
-def _chains(graph, table, join_angle_deg: float) -> list[np.ndarray]:
+def _chains(graph: SkeletonPaths, join_angle_deg: float) -> list[np.ndarray]:
     """Join the graph's paths through junctions where two of them continue straight (rule 4)."""
-    paths = [graph.path_coordinates(i).astype(np.float64) for i in range(len(table))]
+    paths = [graph.path_coordinates(i).astype(np.float64) for i in range(len(graph.paths))]
     ends: dict[int, list[tuple[int, int]]] = {}
-    for i, (a, b) in enumerate(zip(table["node_id_src"].to_numpy(), table["node_id_dst"].to_numpy())):
+    for i, (a, b) in enumerate(zip(graph.src, graph.dst)):
         ends.setdefault(int(a), []).append((i, 0))
         ends.setdefault(int(b), []).append((i, 1))
 

@@ -4,6 +4,10 @@ sub-parser and its handler in one place, beside each other (:class:`Commands`)."
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+
+from cdem_post.errors import CdemInputError
 
 
 class Commands:
@@ -24,6 +28,28 @@ class Commands:
         """A command's sub-parser, with the tool's examples below its help."""
         return subparsers.add_parser(name, help=help, description=description, epilog=self.epilog,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    @staticmethod
+    def progress_option(p) -> None:
+        """``--no-progress``: no progress bar (nor the plain lines written to a log)."""
+        p.add_argument("--no-progress", action="store_true", help="no progress bar (nor the plain progress lines "
+                       "written when stderr is not a terminal)")
+
+    def main(self, argv: list[str] | None = None, interrupted: str = "interrupted") -> int:
+        """Parse ``argv`` and run the command's handler: its exit code; a user's mistake (a
+        :class:`CdemInputError`) is one line on stderr and exit 2, never a traceback; Ctrl-C exits 130."""
+        args = self.parser().parse_args(argv)
+        try:
+            return args.func(args)
+        except CdemInputError as exc:
+            print(f"{self.prog}: error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(f"{self.prog}: {interrupted}", file=sys.stderr)
+            return 130
+        except BrokenPipeError:  # the reader of our output went away (| head): quietly
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 1
 
     def parser(self) -> argparse.ArgumentParser:
         ap = argparse.ArgumentParser(prog=self.prog, description=self.description, epilog=self.epilog,

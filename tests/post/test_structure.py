@@ -305,3 +305,34 @@ def test_serve_fault_layer_holds_the_traces(synthetic_runs):
     traces, labels = fault_data(run, len(run) - 1)
     assert len(traces["xs"]) == 2 and len(labels["text"]) == 2
     assert all(t.startswith("F") and "°" in t for t in labels["text"])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_skeleton_paths_are_skans(seed):
+    """Our walk over skan's pixel graph gives skan's own paths, in its order, with its branch kinds and
+    lengths (skan's Skeleton is the slow, obviously-correct twin: it compiles in every process)."""
+    import skan
+    from skimage.morphology import skeletonize
+
+    rng = np.random.default_rng(seed)
+    blobs = np.zeros((120, 160), bool)
+    for _ in range(14):  # crossing bands and rings: ends, junctions and isolated cycles
+        r0, c0 = rng.integers(0, 120), rng.integers(0, 160)
+        rr, cc = np.ogrid[:120, :160]
+        d = np.hypot(rr - r0, cc - c0)
+        blobs |= (np.abs(d - rng.uniform(8, 40)) < 2.5) if rng.random() < 0.4 else \
+            (np.abs((rr - r0) * np.cos(rng.uniform(0, np.pi)) - (cc - c0) * np.sin(rng.uniform(0, np.pi))) < 2.5)
+    image = skeletonize(blobs)
+    ours, theirs = fl.SkeletonPaths(image), skan.Skeleton(image)
+    table = skan.summarize(theirs, separator="_")
+    assert len(ours.paths) == theirs.n_paths > 10
+    for i, p in enumerate(ours.paths):
+        np.testing.assert_array_equal(p, theirs.path(i))
+    np.testing.assert_array_equal(ours.kind, table["branch_type"])
+    np.testing.assert_allclose(ours.length, table["branch_distance"], rtol=1e-12)
+    assert set(ours.kind) >= {1, 2}
+    twigs = np.flatnonzero(ours.kind == 1)[:3]
+    pruned, skan_pruned = ours.pruned(twigs), theirs.prune_paths(twigs)
+    assert len(pruned.paths) == skan_pruned.n_paths
+    for i, p in enumerate(pruned.paths):
+        np.testing.assert_array_equal(p, skan_pruned.path(i))
