@@ -170,6 +170,12 @@ class State:
         out[self.ident] = values
         return out
 
+    def rows_of(self, identities) -> np.ndarray:
+        """The rows in memory now of elements given by identity (the tests follow elements across rebuilds)."""
+        row = np.empty(self.n, np.int64)
+        row[self.ident] = np.arange(self.n)
+        return row[identities]
+
     def grow(self, K: int) -> None:
         """Widen the contact slots to ``K``, keeping every element's contacts."""
         old = {name: getattr(self, name) for name in CONTACT_FIELDS}
