@@ -19,16 +19,32 @@ BENCH = Path(__file__).resolve().parents[1] / "bench"
 BENCHES = sorted(p.name for p in BENCH.glob("*.py"))
 
 
+def _run_quick(name: str, folder: Path) -> subprocess.CompletedProcess:
+    folder.mkdir()
+    env = dict(os.environ, CDEM_CACHE_DIR=os.environ.get("CDEM_CACHE_DIR", str(folder / "cache")), MPLBACKEND="Agg")
+    env.pop("NUMBA_NUM_THREADS", None)
+    return subprocess.run([sys.executable, str(BENCH / name), "--quick"], cwd=folder, env=env,
+                          capture_output=True, text=True, timeout=240)
+
+
+@pytest.fixture(scope="module")
+def quick_runs(tmp_path_factory):
+    """Every bench's quick run, two at a time (most of each is starting a process and waiting on it)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    root = tmp_path_factory.mktemp("benches")
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {name: pool.submit(_run_quick, name, root / name.removesuffix(".py")) for name in BENCHES}
+        return {name: f.result() for name, f in futures.items()}
+
+
 def test_there_are_benches():
     assert len(BENCHES) >= 10
 
 
 @pytest.mark.parametrize("name", BENCHES)
-def test_the_bench_runs_quick(name, tmp_path):
-    env = dict(os.environ, CDEM_CACHE_DIR=os.environ.get("CDEM_CACHE_DIR", str(tmp_path / "cache")), MPLBACKEND="Agg")
-    env.pop("NUMBA_NUM_THREADS", None)
-    out = subprocess.run([sys.executable, str(BENCH / name), "--quick"], cwd=tmp_path, env=env,
-                         capture_output=True, text=True, timeout=240)
+def test_the_bench_runs_quick(name, quick_runs):
+    out = quick_runs[name]
     assert out.returncode == 0, (out.stdout[-2000:], out.stderr[-3000:])
     last = out.stdout.strip().splitlines()[-1]
     assert re.match(r"^[a-z0-9_\-]+: \S", last), last
