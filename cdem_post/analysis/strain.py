@@ -47,6 +47,7 @@ from cdem_post.analysis.displacement import (element_columns, paired_displacemen
                                              resolve_reference)
 from cdem_post.shared.cells import cell_list, masked_bounds
 from cdem_post.shared.scratch import scratch
+from cdem_post.shared.text import read_only
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.defaults import DEFAULT_LAG, DEFAULT_MAX_CONDITION
 from cdem_post.run import Run
@@ -391,6 +392,7 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
         m = order.size
         work = scratch(4 * m + n)  # the cell-sorted copies (4, m), then the rotation's arctangent x (n)
         rot_x = work[4 * m:]
+        px, py, ux, uy = (read_only(a) for a in (px, py, ux, uy))  # one compiled kernel for stored and new arrays
         _strain_kernel((px, py, ux, uy, use), (start, order, float(cutoff), nx, ny), int(min_count),
                        frame == "eulerian", light, out, count, work[:4 * m].reshape(4, m), rot_x)
         if not light:

@@ -426,6 +426,15 @@ def _class_table() -> np.ndarray:
 BYTE_CLASSES = _class_table()
 
 
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only view (no copy): the kernels see one array type whether the bytes came from a file
+    read into memory or a read-only buffer, so each compiles once, not once per kind (seconds each)."""
+    if a.flags.writeable:
+        a = a.view()
+        a.flags.writeable = False
+    return a
+
+
 def parse_body(buf: np.ndarray, body_start: int, ncols: int, detail: bool = False):
     """Parse the lines from ``body_start`` on, slow tokens included.
 
@@ -433,6 +442,7 @@ def parse_body(buf: np.ndarray, body_start: int, ncols: int, detail: bool = Fals
     row of ``ncols`` numbers and ``detail`` is False, kinds, nfound and bad are None (the lines
     are then the rows, one for one).
     """
+    buf = read_only(buf)
     if not detail:
         out, trouble, *_ = parse_lines(buf, body_start, ncols, BYTE_CLASSES, False)
         if trouble == 0:
