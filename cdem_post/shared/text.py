@@ -264,6 +264,70 @@ def _parse_token(buf, a, b, cls):
     return status, value
 
 
+@njit(cache=True)
+def _parse_chunk(buf, a, b, body_start, row, ncols, cls, detail, out_t, kinds, nfound, bad, slow, starts, ends):
+    """Parse the lines that start in ``buf[a:b]`` into their rows from ``row`` on (one chunk of
+    :func:`parse_lines`); returns how many are not a clean row. A kernel of its own, not the body of
+    the parallel loop: numba compiles the loop then in about 9 s, not 13 (the first import of a fresh
+    install, the engine's first read of an assembly), and it parses as fast (bench/import_speed.py)."""
+    n = buf.shape[0]
+    trouble = 0
+    p = a
+    while p < b:
+        if not (p == body_start or buf[p - 1] == 10):
+            p += 1
+            continue
+        # a line starts at p
+        if detail:
+            starts[row] = p
+        pos = p
+        col = 0
+        kind = BLANK
+        clean = True
+        while pos < n:
+            ch = cls[buf[pos]]
+            if ch == 2:
+                break
+            if ch == 1:
+                pos += 1
+                continue
+            t0 = pos
+            if col == 0:
+                c0 = buf[t0]
+                if c0 == 35 or c0 == 37 or c0 == 33 or (c0 == 47 and t0 + 1 < n and buf[t0 + 1] == 47):
+                    kind = COMMENT
+                    while pos < n and buf[pos] != 10:
+                        pos += 1
+                    break
+                kind = DATA
+            if col >= ncols:
+                pos = _field_end(buf, pos, n, cls)
+            else:
+                status, value, pos = _scan_number(buf, t0, n, cls)
+                if status == _OK:
+                    out_t[col, row] = value
+                else:
+                    out_t[col, row] = np.nan
+                    clean = False
+                    if detail:
+                        if status == _SLOW:
+                            slow[row] += 1
+                        elif bad[row] < 0:
+                            bad[row] = col
+            col += 1
+        if detail:
+            ends[row] = pos
+            kinds[row] = kind
+            nfound[row] = col
+        if not clean or kind != DATA or col != ncols:
+            trouble += 1
+        for j in range(col, ncols):
+            out_t[j, row] = np.nan
+        row += 1
+        p = pos + 1
+    return trouble
+
+
 @njit(cache=True, parallel=True)
 def parse_lines(buf, body_start, ncols, cls, detail):
     """Parse every line of ``buf[body_start:]`` into an (nlines, ncols) float64 array.
@@ -320,62 +384,8 @@ def parse_lines(buf, body_start, ncols, cls, detail):
     for c in prange(nchunks):
         a = min(body_start + c * size, n)
         b = min(a + size, n)
-        row = first[c]
-        trouble = 0
-        p = a
-        while p < b:
-            if not (p == body_start or buf[p - 1] == 10):
-                p += 1
-                continue
-            # a line starts at p
-            if detail:
-                starts[row] = p
-            pos = p
-            col = 0
-            kind = BLANK
-            clean = True
-            while pos < n:
-                ch = cls[buf[pos]]
-                if ch == 2:
-                    break
-                if ch == 1:
-                    pos += 1
-                    continue
-                t0 = pos
-                if col == 0:
-                    c0 = buf[t0]
-                    if c0 == 35 or c0 == 37 or c0 == 33 or (c0 == 47 and t0 + 1 < n and buf[t0 + 1] == 47):
-                        kind = COMMENT
-                        while pos < n and buf[pos] != 10:
-                            pos += 1
-                        break
-                    kind = DATA
-                if col >= ncols:
-                    pos = _field_end(buf, pos, n, cls)
-                else:
-                    status, value, pos = _scan_number(buf, t0, n, cls)
-                    if status == _OK:
-                        out_t[col, row] = value
-                    else:
-                        out_t[col, row] = np.nan
-                        clean = False
-                        if detail:
-                            if status == _SLOW:
-                                slow[row] += 1
-                            elif bad[row] < 0:
-                                bad[row] = col
-                col += 1
-            if detail:
-                ends[row] = pos
-                kinds[row] = kind
-                nfound[row] = col
-            if not clean or kind != DATA or col != ncols:
-                trouble += 1
-            for j in range(col, ncols):
-                out_t[j, row] = np.nan
-            row += 1
-            p = pos + 1
-        troubles[c] = trouble
+        troubles[c] = _parse_chunk(buf, a, b, body_start, first[c], ncols, cls, detail, out_t, kinds, nfound, bad,
+                                   slow, starts, ends)
     return out_t.T, troubles.sum(), kinds, nfound, bad, slow, starts, ends
 
 
