@@ -414,10 +414,12 @@ def run_steps(nsteps, start_mid_step, e, c, spare, material, walls, motion, marg
     K = c.nb.shape[1]
     dt = motion[3]
     limit = (0.5 * margin) ** 2
+    # run-time values, not literals: numba would compile kick_drift once for each literal call
+    drift, no_drift, one = nsteps >= 0, nsteps < 0, np.int64(1)
     for step in range(nsteps):
         if not (start_mid_step and step == 0):
             # the closing half kick of the step before (if any) with this step's opening kick and drift
-            moved = kick_drift(e, walls, motion, 1 if step == 0 else 2, True)
+            moved = kick_drift(e, walls, motion, one if step == 0 else 2 * one, drift)
             if moved > limit:
                 most = build_neighbours(e, margin, spare, c)
                 if most > K:
@@ -430,5 +432,5 @@ def run_steps(nsteps, start_mid_step, e, c, spare, material, walls, motion, marg
                 e.y_ref[:] = e.y
         contact_forces(e, c, material, walls, dt, stress_at_end and step == nsteps - 1)
     if nsteps > 0:
-        kick_drift(e, walls, motion, 1, False)
+        kick_drift(e, walls, motion, one, no_drift)
     return nsteps, 0
