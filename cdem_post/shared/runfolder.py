@@ -47,10 +47,11 @@ def is_run_folder(folder: str | os.PathLike) -> bool:
     """A run folder: one with increment files, a summary or a runtime file (a run that has just started
     has only the last two)."""
     try:
-        names = set(os.listdir(folder))
+        names = os.listdir(folder)
     except OSError:
         return False
-    return bool(increment_files(folder)) or PARAMETERS_FILE in names or RUNTIME_FILE in names
+    return PARAMETERS_FILE in names or RUNTIME_FILE in names or any(fnmatch.fnmatch(n, INCREMENT_PATTERN)
+                                                                     for n in names)
 
 
 def run_folders(path: str | os.PathLike) -> list[str]:
