@@ -49,8 +49,8 @@ def _structure_section(run: Run, out_dir: str, paths: list[str]) -> str:
     fig.savefig(os.path.join(out_dir, "throw.png"), dpi=110)
     paths.append(os.path.abspath(os.path.join(out_dir, "throw.png")))
     last = res.faults[res.faults["increment"] == picks[-1]].drop(columns=["geometry"])
-    cols = ["fault", "x_top_m", "y_top_m", "dip_deg", "dip_top_deg", "dip_base_deg", "dips_towards", "sense",
-            "throw_m", "heave_m", "length_m", "active"]
+    cols = ["fault", "x_top_m", "y_top_m", "dip_deg", "dip_sd_deg", "dip_top_deg", "dip_base_deg", "dips_towards",
+            "sense", "down_to", "throw_m", "throw_sd_m", "heave_m", "heave_sd_m", "length_m", "active"]
     table = last[cols].round(1).to_html(index=False, border=0) if len(last) else "<p>No faults found.</p>"
     notes = "".join(f"<p>{html.escape(n)}</p>" for n in res.notes)
     return f"""<h2>Structures</h2>

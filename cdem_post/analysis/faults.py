@@ -37,6 +37,8 @@ import numpy as np
 from numba import njit
 from scipy import ndimage as ndi
 
+from cdem_post.analysis.fields import smooth_image
+
 
 @dataclass(frozen=True)
 class FaultRules:
@@ -56,7 +58,9 @@ class FaultRules:
     side_r: float = 3.0
     min_offset_r: float = 0.5
     contrast_r: float = 4.0
-    max_width_r: float = 10.0
+    max_width_r: float = 24.0
+    broad_r: float = 6.0
+    kink_deg: float = 50.0
     min_contrast: float = 1.0
 
 
@@ -228,6 +232,10 @@ def skeleton_traces(field, depth_px, zone, level: float, r_px: float, rules: Fau
 
     inside = (depth_px > max(rules.edge_r * r_px, 1.0)) & zone
     ridge = _ridge(np.log(np.where(np.isfinite(field) & (field > 0), field, 1e-300)), inside, np.log(level))
+    # a broad zone of even strain (a plateau) has no ridge at this scale: the ridge of the field smoothed
+    # to ``broad_r``·r finds its middle (and lies on the narrow ridges, which it does not join)
+    coarse = smooth_image(field, np.sqrt(max(rules.broad_r ** 2 - rules.smoothing_r ** 2, 1.0)) * r_px, depth_px > 0)
+    ridge |= _ridge(np.log(np.where(np.isfinite(coarse) & (coarse > 0), coarse, 1e-300)), inside, np.log(level))
     # join ridge pixels up to about 2 r apart (a void or a kink breaks a ridge), then thin the band again
     reach = max(int(round(rules.bridge_r * r_px)), 1)
     ridge = ndi.binary_dilation(ridge, _disk(reach)) & zone
@@ -321,6 +329,51 @@ def smooth_polyline(xy, step_m: float, sigma_m: float) -> np.ndarray:
     return out
 
 
+def split_kinks(xy, r: float, angle_deg: float = 50.0, arm_r: float = 4.0) -> list[np.ndarray]:
+    """A polyline (resampled evenly) cut where it kinks: at the sharpest point of each stretch where the
+    chords ``arm_r``·r before and after a point turn by more than ``angle_deg`` (two zones that meet, a
+    V, are two faults; a listric fault bends far more gently)."""
+    xy = np.asarray(xy)
+    step = max(polyline_length(xy) / max(len(xy) - 1, 1), 1e-12)
+    a = max(int(round(arm_r * r / step)), 1)
+    if len(xy) < 2 * a + 3:
+        return [xy]
+    u, v = xy[a:-a] - xy[:-2 * a], xy[2 * a:] - xy[a:-a]
+    cos = np.sum(u * v, axis=1) / np.maximum(np.hypot(*u.T) * np.hypot(*v.T), 1e-12)
+    bent = cos < np.cos(np.radians(angle_deg))
+    cuts = []
+    edges = np.flatnonzero(np.diff(np.r_[0, bent.astype(np.int8), 0]))
+    for lo, hi in zip(edges[::2], edges[1::2]):
+        cuts.append(a + lo + int(np.argmin(cos[lo:hi])))
+    return [p for p in np.split(xy, cuts) if len(p) >= 2]
+
+
+def unhooked(xy, r: float, hook_r: float = 8.0, angle_deg: float = 40.0) -> np.ndarray:
+    """A polyline (resampled evenly) without the hooks at its ends: within ``hook_r``·r of each end,
+    the stretch before the last point where the next 2 r turn more than ``angle_deg`` from the
+    following 6 r (a skeleton curls into the corner of its zone there)."""
+    xy = np.asarray(xy)
+    if len(xy) < 4:
+        return xy
+    step = max(polyline_length(xy) / (len(xy) - 1), 1e-12)
+    a, b = max(int(round(2 * r / step)), 1), max(int(round(6 * r / step)), 1)
+    limit = int(round(hook_r * r / step))
+    cos_limit = np.cos(np.radians(angle_deg))
+
+    def cut(line):  # points to drop at the start of the line
+        last = 0
+        for k in range(0, min(limit, len(line) - a - b)):
+            u, v = line[k + a] - line[k], line[k + a + b] - line[k + a]
+            if np.dot(u, v) < cos_limit * np.hypot(*u) * np.hypot(*v):
+                last = k + 1
+        return last
+
+    start = cut(xy)
+    xy = xy[start:]
+    end = cut(xy[::-1])
+    return xy[:len(xy) - end] if end else xy
+
+
 def polyline_length(xy) -> float:
     return float(np.hypot(*np.diff(np.asarray(xy), axis=0).T).sum()) if len(xy) > 1 else 0.0
 
@@ -342,6 +395,19 @@ def mean_dip(xy) -> float:
     if length.sum() <= 0:
         return np.nan
     return float(np.degrees(np.sum(np.arctan2(np.abs(d[:, 1]), np.abs(d[:, 0])) * length) / length.sum()))
+
+
+def dip_spread(xy, r: float, chord_r: float = 4.0) -> float:
+    """The length-weighted standard deviation (degrees) of a polyline's dip over chords of ``chord_r``·r
+    (the pixel-scale staircase averages out over a chord)."""
+    d = smooth_polyline(xy, chord_r * r, 0.0)
+    seg = np.diff(d, axis=0)
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    if len(seg) < 2 or length.sum() <= 0:
+        return np.nan
+    dip = np.degrees(np.arctan2(np.abs(seg[:, 1]), np.abs(seg[:, 0])))
+    mean = np.sum(dip * length) / length.sum()
+    return float(np.sqrt(np.sum(length * (dip - mean) ** 2) / length.sum()))
 
 
 def part(xy, lo: float, hi: float) -> np.ndarray:

@@ -96,6 +96,12 @@ def _strain_column(column: str):
     return compute
 
 
+def _neighbour_slip(run, i, reference, lag):
+    from cdem_post.analysis.slip import neighbour_slip
+
+    return dict(neighbour_slip(run, i, reference, lag))
+
+
 def _stress_column(column: str):
     def compute(run, i, reference, lag):
         from cdem_post.analysis.stress import stress
@@ -119,6 +125,10 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
        "uplift_m: vertical displacement since the reference (m, up positive)", cmap="RdBu_r", diverging=True),
     _q("gamma_max", "maximum shear strain γmax", ("gamma_max",), _strain_column("gamma_max"),
        "maximum shear strain (cdem's convention), NaN where the fit is ill-conditioned", cmap="magma", robust=True),
+    _q("neighbour_slip", "slip past reference neighbours (m)", ("neighbour_slip_m", "neighbour_strain"),
+       _neighbour_slip, "neighbour_slip_m: the largest displacement jump to a reference neighbour (m), on "
+       "elements that gained neighbours; neighbour_strain: that jump over the pair's distance", cmap="magma",
+       robust=True),
     _q("gamma_max_inplane", "in-plane maximum shear strain", ("gamma_max_inplane",),
        _strain_column("gamma_max_inplane"), "in-plane maximum shear strain", cmap="magma"),
     _q("dilatation", "dilatation", ("dilatation",), _strain_column("dilatation"), "areal dilatation",
@@ -137,7 +147,7 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
        cmap="plasma", divisor=1e6, reference=False, stress=True),
 )}
 #: what the figures, the page and the viewer can colour by besides "layer"
-COLOR_QUANTITIES = ("displacement", "gamma_max", "sigma_1", "uplift", "dilatation", "rotation")
+COLOR_QUANTITIES = ("displacement", "gamma_max", "neighbour_slip", "sigma_1", "uplift", "dilatation", "rotation")
 
 
 def quantity(name: str, choices=None) -> Quantity:

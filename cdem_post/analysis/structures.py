@@ -54,6 +54,7 @@ from cdem_post.analysis import faults as fl
 from cdem_post.analysis.displacement import paired_displacements, parse_increments, resolve_index
 from cdem_post.analysis.fields import ElementGrid, element_grid
 from cdem_post.analysis.quantities import values
+from cdem_post.analysis.slip import neighbour_slip
 from cdem_post.analysis.strain import max_radius_of
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
@@ -86,12 +87,13 @@ class StructureRules:
     track_r: float = 4.0
     min_overlap: float = 0.3
     memory: int = 3
+    subvertical_deg: float = 80.0
 
 
 #: the columns of ``Structure.faults``, in order (docs/STRUCTURE.md explains each)
 FAULT_COLUMNS = ("increment", "number", "displacement_m", "fault", "x_top_m", "y_top_m", "x_base_m", "y_base_m",
-                 "reaches_surface", "length_m", "dip_deg", "dip_top_deg", "dip_base_deg", "dips_towards", "sense",
-                 "throw_m", "heave_m", "throw_from", "horizons_cut", "slip_m", "gamma_max", "active", "found_in")
+                 "reaches_surface", "length_m", "dip_deg", "dip_sd_deg", "dip_top_deg", "dip_base_deg", "dips_towards",
+                 "sense", "down_to", "throw_m", "throw_sd_m", "heave_m", "heave_sd_m", "throw_from", "horizons_cut", "slip_m", "gamma_max", "active", "found_in")
 
 
 @dataclass
@@ -157,9 +159,13 @@ class _Snapshot:
     summary: dict
 
 
-def _gamma(run: Run, current: int, reference: int, cap: float) -> np.ndarray:
-    """γmax of the current increment's elements since ``reference``, NaN where not well conditioned."""
-    return np.minimum(values(run, current, "gamma_max", reference), cap)
+def _localisation(run: Run, current: int, reference: int, cap: float) -> np.ndarray:
+    """The localisation field of the current increment's elements since ``reference``: the larger of
+    γmax (where its fit is well conditioned) and the neighbour strain (the largest displacement jump to
+    a reference neighbour over their distance, :mod:`cdem_post.analysis.slip`), capped at ``cap``."""
+    gamma = values(run, current, "gamma_max", reference)
+    jump = neighbour_slip(run, current, reference)["neighbour_strain"]
+    return np.minimum(np.fmax(gamma, jump), cap)
 
 
 def _horizon_lines(grid: ElementGrid, layer, free, x0, y0, r: float, rules: StructureRules, cut, levels=None):
@@ -286,7 +292,7 @@ def _to_outline(top, up, grid: ElementGrid, air_distance, r: float, rules: Struc
 def _describe(xy, found_in, grid, fields, r, rules) -> _Fault | None:
     """A trace's measures (module docstring), or None when it is not a fault (rule 5)."""
     fr = rules.faults
-    xy = fl.smooth_polyline(xy, grid.pixel_m, r)
+    xy = fl.unhooked(xy, r)
     if xy[0, 1] < xy[-1, 1]:
         xy = xy[::-1]  # top first
     length = fl.polyline_length(xy)
@@ -305,15 +311,22 @@ def _describe(xy, found_in, grid, fields, r, rules) -> _Fault | None:
         return None
     along = np.median(np.sum(du[ok] * t[mid][ok], axis=1))  # + when the hanging wall went down the dip
     rel = np.median(du[ok], axis=0)
+    rel_sd = 1.4826 * np.median(np.abs(du[ok] - rel), axis=0)  # the walls' offset's spread along the trace
+    # the side that went down: the hanging wall's (the side the normals point to) when it fell
+    hanging_side = np.sign(np.median(n[mid][ok][:, 0])) or 1.0
+    down_to = "+x" if (hanging_side > 0) == (rel[1] < 0) else "-x"
     if abs(along) < fr.min_offset_r * r:
         return None
     # localised: the strain on the trace stands above the strain of its walls, in a narrow zone
     gamma_field = fields["gamma_" + found_in]
-    flank = fr.contrast_r * r
+    width = _width(gamma_field, grid, xy[mid], n[mid], r)
+    if width > fr.max_width_r * r:
+        return None
+    flank = max(fr.contrast_r * r, 0.5 * width + 2.0 * r)  # the walls: beyond the zone
     on = np.nanmedian(grid.sample(gamma_field, *xy[mid].T))
-    walls = np.nanmedian(np.maximum(grid.sample(gamma_field, *(xy[mid] + flank * n[mid]).T),
-                                    grid.sample(gamma_field, *(xy[mid] - flank * n[mid]).T)))
-    if not on >= fr.min_contrast * walls or _width(gamma_field, grid, xy[mid], n[mid], r) > fr.max_width_r * r:
+    walls = np.nanmedian(np.fmax(grid.sample(gamma_field, *(xy[mid] + flank * n[mid]).T),
+                                 grid.sample(gamma_field, *(xy[mid] - flank * n[mid]).T)))
+    if not on >= fr.min_contrast * walls:
         return None
     # the top: extended to the surface when it ends just below it
     top_part = fl.part(xy, 0.0, rules.end_fraction)
@@ -328,13 +341,18 @@ def _describe(xy, found_in, grid, fields, r, rules) -> _Fault | None:
     if floored and np.hypot(*(base - xy[-1])) > 0:
         xy = np.vstack([xy, base])
     towards = "+x" if xy[-1, 0] >= xy[0, 0] else "-x"
+    if fl.mean_dip(xy) >= rules.subvertical_deg:  # near vertical: which wall is the hanging one is moot
+        along = np.nan
     gamma = grid.sample(fields["gamma_total"], *xy.T)
     row = {"x_top_m": xy[0, 0], "y_top_m": xy[0, 1], "x_base_m": xy[-1, 0], "y_base_m": xy[-1, 1],
            "reaches_surface": reaches, "length_m": fl.polyline_length(xy), "dip_deg": fl.mean_dip(xy),
            "dip_top_deg": fl.dip_of(fl.part(xy, 0.0, rules.end_fraction)),
            "dip_base_deg": fl.dip_of(fl.part(xy, 1.0 - rules.end_fraction, 1.0)),
-           "dips_towards": towards, "sense": "normal" if along > 0 else "reverse",
+           "dip_sd_deg": fl.dip_spread(xy, r),
+           "dips_towards": towards, "down_to": down_to,
+           "sense": "subvertical" if np.isnan(along) else ("normal" if along > 0 else "reverse"),
            "slip_m": float(np.hypot(*rel)), "slip_throw_m": float(abs(rel[1])), "slip_heave_m": float(abs(rel[0])),
+           "slip_throw_sd_m": float(rel_sd[1]), "slip_heave_sd_m": float(rel_sd[0]),
            "gamma_max": float(np.nanmedian(gamma)) if np.isfinite(gamma).any() else np.nan}
     return _Fault(xy, found_in, row)
 
@@ -342,7 +360,7 @@ def _describe(xy, found_in, grid, fields, r, rules) -> _Fault | None:
 def _width(field, grid: ElementGrid, points, normals, r: float) -> float:
     """The median full width (m) at half maximum of ``field`` across a trace: along each point's
     normal, how far the field stays above half its value on the trace, on both sides (at most 20 r)."""
-    offsets = np.arange(0.25, 10.0, 0.25) * r
+    offsets = np.arange(0.25, 20.0, 0.25) * r
     centre = grid.sample(field, *points.T)
     width = np.zeros(len(points))
     for sign in (-1.0, 1.0):
@@ -436,7 +454,7 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
     grid = element_grid(cur.x, cur.y, cur.radius, free, rules.pixel_r * r, rules.dilate_r * r)
     sigma = fr.smoothing_r * r
     _, _, _, _, ux, uy, _, _ = paired_displacements(run, i, k_total, include_walls=False)
-    fields = {"gamma_total": grid.smooth(_gamma(run, i, k_total, fr.gamma_cap), sigma),
+    fields = {"gamma_total": grid.smooth(_localisation(run, i, k_total, fr.gamma_cap), sigma),
               "ux": grid.smooth(ux, sigma), "uy": grid.smooth(uy, sigma)}
     solid = grid.inside
     depth_px = ndi.distance_transform_edt(solid)
@@ -446,15 +464,17 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
     candidates = [(t, "total") for t in _traces(fields["gamma_total"], solid, depth_px, level, r_px, fr)]
     level_inc = np.inf
     if k_incremental is not None:
-        fields["gamma_incremental"] = grid.smooth(_gamma(run, i, k_incremental, fr.gamma_cap), sigma)
+        fields["gamma_incremental"] = grid.smooth(_localisation(run, i, k_incremental, fr.gamma_cap), sigma)
         level_inc = fl.localised_level(fields["gamma_incremental"], solid, fr)
         candidates += [(t, "incremental")
                        for t in _traces(fields["gamma_incremental"], solid, depth_px, level_inc, r_px, fr)]
     xs, top, _, _ = envelope(cur.x, cur.y, cur.radius, free, "top", spacing_m=0.5 * r)
     surface = np.column_stack([xs, top])
     found: list[_Fault] = []
-    for trace_px, kind in candidates:
-        xy = np.column_stack(grid.to_xy(trace_px[:, 0], trace_px[:, 1]))
+    pieces = [(piece, kind) for trace_px, kind in candidates
+              for piece in fl.split_kinks(fl.smooth_polyline(np.column_stack(grid.to_xy(trace_px[:, 0], trace_px[:, 1])),
+                                                             grid.pixel_m, r), r, fr.kink_deg)]
+    for xy, kind in pieces:
         f = _describe(xy, kind, grid, fields, r, rules)
         if f is None:
             continue
@@ -478,10 +498,11 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
             offsets.append({"fault_ref": f, **c})
         if cuts:
             throw, heave = fault_throw(cuts)
-            f.row.update(throw_m=throw, heave_m=heave, throw_from="horizons", horizons_cut=len(cuts))
+            f.row.update(throw_m=throw, heave_m=heave, throw_from="horizons", horizons_cut=len(cuts),
+                         **_spread(cuts, f.row))
         else:
             f.row.update(throw_m=f.row["slip_throw_m"], heave_m=f.row["slip_heave_m"], throw_from="displacement",
-                         horizons_cut=0)
+                         horizons_cut=0, throw_sd_m=f.row["slip_throw_sd_m"], heave_sd_m=f.row["slip_heave_sd_m"])
         f.row["found_in"] = f.found_in
     folds = _folds(pieces, r, rules)
     summary = _summary(run, i, k_total, found, pieces, surface, folds, r, rules, free, ux)
@@ -522,19 +543,33 @@ def _folds(pieces, r: float, rules: StructureRules) -> list[dict]:
     return out
 
 
+def _spread(cuts: list[dict], row: dict) -> dict:
+    """``throw_sd_m``, ``heave_sd_m``: the robust spread (1.4826 × the median absolute deviation) of the
+    throw and heave over the horizons a fault cuts (it includes the real change of throw with depth of a
+    listric or growing fault); from the walls' offset along the trace when it cuts fewer than three."""
+    if len(cuts) < 3:
+        return {"throw_sd_m": row["slip_throw_sd_m"], "heave_sd_m": row["slip_heave_sd_m"]}
+    out = {}
+    for key in ("throw", "heave"):
+        v = np.array([c[f"{key}_m"] for c in cuts])
+        out[f"{key}_sd_m"] = float(1.4826 * np.median(np.abs(v - np.median(v))))
+    return out
+
+
 def fault_throw(cuts: list[dict]) -> tuple[float, float]:
     """A fault's (throw, heave) in metres from its horizons' (``cuts``: dicts with ``horizon``,
-    ``throw_m``, ``heave_m``): the largest throw of the profile of throw against horizon after a running
-    median over three consecutive horizons (one bad cut-off does not make the maximum), and the heave
-    of the same horizon in the same way."""
+    ``throw_m``, ``heave_m``): the profile of throw against horizon after a running median over three
+    consecutive horizons (one bad cut-off does not make the maximum), and the medians of the throw and
+    heave of the horizons whose throw is within 10 % of its maximum (for a planar fault of constant
+    throw all of them; for a growth fault its oldest horizons)."""
     rows = sorted(cuts, key=lambda c: c["horizon"])
     throw = np.array([c["throw_m"] for c in rows])
     heave = np.array([c["heave_m"] for c in rows])
     if len(rows) >= 3:  # (scipy's mirror padding needs three values)
         throw = ndi.median_filter(throw, size=3, mode="mirror")
         heave = ndi.median_filter(heave, size=3, mode="mirror")
-    k = int(np.argmax(throw))
-    return float(throw[k]), float(heave[k])
+    near = throw >= 0.9 * throw.max()  # the horizons of (nearly) the largest throw: one of them is noise
+    return float(np.median(throw[near])), float(np.median(heave[near]))
 
 
 def wedge_angles(surface_xy, base_xy, back_x: float, front_x: float) -> tuple[float, float]:
@@ -781,12 +816,15 @@ def summary_table(result: Structure) -> str:
     lines = [f"increment {int(last['increment'])} (number {int(last['number'])}): {len(faults)} faults, "
              f"{int(last['active_faults'])} active; regime {last['regime']}"]
     if len(faults):
-        lines.append(f"{'fault':>5} {'x_top_m':>9} {'y_top_m':>8} {'dip':>5} {'top':>5} {'base':>5} {'towards':>7} "
-                     f"{'sense':>8} {'throw_m':>8} {'heave_m':>8} {'length_m':>8} active")
+        lines.append(f"{'fault':>5} {'x_top_m':>9} {'y_top_m':>8} {'dip':>5} {'±':>4} {'top':>5} {'base':>5} "
+                     f"{'towards':>7} {'sense':>11} {'down':>4} {'throw_m':>8} {'±':>6} {'heave_m':>8} {'±':>6} "
+                     f"{'length_m':>8} active")
         for _, f in faults.sort_values("x_top_m").iterrows():
             lines.append(f"{int(f['fault']):>5} {f['x_top_m']:>9.0f} {f['y_top_m']:>8.0f} {f['dip_deg']:>5.1f} "
-                         f"{f['dip_top_deg']:>5.1f} {f['dip_base_deg']:>5.1f} {f['dips_towards']:>7} {f['sense']:>8} "
-                         f"{f['throw_m']:>8.0f} {f['heave_m']:>8.0f} {f['length_m']:>8.0f} {'yes' if f['active'] else 'no'}")
+                         f"{f['dip_sd_deg']:>4.1f} {f['dip_top_deg']:>5.1f} {f['dip_base_deg']:>5.1f} "
+                         f"{f['dips_towards']:>7} {f['sense']:>11} {f['down_to']:>4} {f['throw_m']:>8.0f} "
+                         f"{f['throw_sd_m']:>6.0f} {f['heave_m']:>8.0f} {f['heave_sd_m']:>6.0f} {f['length_m']:>8.0f} "
+                         f"{'yes' if f['active'] else 'no'}")
     figures = [("surface slope", "surface_slope_deg", "°"), ("wedge taper", "taper_deg", "°"),
                ("deformation front x", "front_x_m", " m"), ("thrusts", "thrusts", ""), ("backthrusts", "backthrusts", ""),
                ("thrust spacing", "thrust_spacing_m", " m"), ("graben width", "graben_width_m", " m"),

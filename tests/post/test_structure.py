@@ -210,18 +210,20 @@ def test_cli_writes_the_tables(synthetic_runs, tmp_path, capsys):
     assert set(need) <= set(faults.columns)
     last = faults[faults["increment"] == len(run) - 1].set_index("fault")
     # the printed table: one row per fault of the last increment, the numbers of faults.csv, the graben's
-    rows = re.findall(r"^\s*(\d+)\s+(-?\d+)\s+(-?\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([+-]x)\s+(\w+)\s+"
-                      r"(-?\d+)\s+(-?\d+)\s+(\d+)\s+(yes|no)$", printed, re.M)
+    rows = re.findall(r"^\s*(\d+)\s+(-?\d+)\s+(-?\d+)\s+([\d.]+)\s+[\d.]+\s+([\d.]+)\s+([\d.]+)\s+([+-]x)\s+(\w+)\s+"
+                      r"([+-]x)\s+(-?\d+)\s+(\d+)\s+(-?\d+)\s+(\d+)\s+(\d+)\s+(yes|no)$", printed, re.M)
     assert len(rows) == len(last) == 2
-    for fid, x_top, _, dip, *_, towards, sense, throw, heave, length, active in rows:
+    for fid, x_top, _, dip, _, _, towards, sense, down, throw, throw_sd, heave, heave_sd, length, active in rows:
         f = last.loc[int(fid)]
-        assert (towards, sense, active) == (f["dips_towards"], f["sense"], "yes" if f["active"] else "no")
+        assert (towards, sense, down, active) == (f["dips_towards"], f["sense"], f["down_to"],
+                                                  "yes" if f["active"] else "no")
         assert (int(x_top), float(dip), int(throw)) == (round(f["x_top_m"]), round(f["dip_deg"], 1), round(f["throw_m"]))
+        assert int(throw_sd) == round(f["throw_sd_m"]) and int(heave_sd) == round(f["heave_sd_m"])
     expected = {e["dips_towards"]: e for e in expected_faults(p)}
     assert {r[6] for r in rows} == set(expected) and {r[7] for r in rows} == {"normal"}
     for r in rows:
         e = expected[r[6]]
-        assert abs(float(r[3]) - e["dip_deg"]) <= 3.0 and abs(int(r[8]) - e["throw_m"].max()) <= 0.10 * e["throw_m"].max()
+        assert abs(float(r[3]) - e["dip_deg"]) <= 3.0 and abs(int(r[9]) - e["throw_m"].max()) <= 0.10 * e["throw_m"].max()
         assert abs(int(r[1]) - e["x_top_m"]) <= 2 * DIAMETER
     summary = pd.read_csv(out / "structure.csv")
     assert len(summary) == len(run) and {"graben_width_m", "taper_deg", "thrusts", "surface_slope_deg"} <= set(summary)
