@@ -101,16 +101,30 @@ class Fault:
 @dataclass(frozen=True)
 class Model:
     """A kinematic model: an assembly, its faults (applied in order), increments after the reference,
-    and the jitter; ``thickening`` (a wedge, :func:`wedge_model`): the vertical stretch at the backstop
-    (x = 0), falling linearly to 0 at ``front_m``, applied before the faults."""
+    and the jitter; a wedge (:func:`wedge_model`) has its top carved in the reference to a surface that
+    falls at ``slope_deg`` from the backstop (x = 0) to ``front_m`` and is flat beyond."""
 
     assembly: Assembly = field(default_factory=Assembly)
     faults: tuple[Fault, ...] = ()
     increments: int = 3
     noise_r: float = 0.02
-    thickening: float = 0.0
+    slope_deg: float = 0.0
     front_m: float = 0.0
     label: str = ""
+
+
+def model_elements(m: Model):
+    """(x, y, radius) of the model's free elements in the reference (m): the assembly's, carved."""
+    x, y, r = elements(m.assembly)
+    if m.slope_deg > 0:
+        keep = y + r <= _carved_top(m, x)
+        x, y, r = x[keep], y[keep], r[keep]
+    return x, y, r
+
+
+def _carved_top(m: Model, x):
+    """The height (m) of a wedge's reference surface at x."""
+    return m.assembly.height_m - np.tan(np.radians(m.slope_deg)) * np.clip(x, 0.0, m.front_m)
 
 
 def _ramp(distance, zone_m):
@@ -146,19 +160,9 @@ def fault_motion(f: Fault, top_m: float, x, y, share: float):
     return w * down[0], w * down[1], dist
 
 
-def _thicken(m: Model, x, y, share):
-    if m.thickening <= 0:
-        return np.zeros_like(x), np.zeros_like(y)
-    s = m.thickening * share * np.clip(1.0 - x / m.front_m, 0.0, 1.0)
-    return np.zeros_like(x), y * s
-
-
 def positions(m: Model, x, y, share: float, upto: int | None = None):
-    """Points (x, y) of the reference after the thickening and the faults (the first ``upto``) at
-    ``share`` of their slip."""
+    """Points (x, y) of the reference after the faults (the first ``upto``) at ``share`` of their slip."""
     x, y = np.array(x, float), np.array(y, float)
-    dx, dy = _thicken(m, x, y, share)
-    x, y = x + dx, y + dy
     top = m.assembly.height_m
     for f in m.faults[:upto]:
         dx, dy, _ = fault_motion(f, top, x, y, share)
@@ -167,9 +171,10 @@ def positions(m: Model, x, y, share: float, upto: int | None = None):
 
 
 def increments(m: Model) -> tuple[list[dict], dict]:
-    """The model's increments (dicts of arrays for :func:`cdem_post.from_arrays`) and parameters."""
+    """The model's increments (dicts of arrays) and parameters: ``cdem_post.from_arrays(*increments(m))``
+    is the model as a run."""
     a = m.assembly
-    x, y, r = elements(a)
+    x, y, r = model_elements(m)
     layer = np.minimum((y / (a.height_m / PREGROWTH_LAYERS)).astype(np.int64) + 1, PREGROWTH_LAYERS)
     if a.walls:
         wx, wy, _ = wall_elements(a.width_m, a.height_m, a.radius_m)
@@ -188,14 +193,6 @@ def increments(m: Model) -> tuple[list[dict], dict]:
     params = {"max_radius_m": a.radius_m, "equilibration_increment": 0, "generator": "kinematic",
               "width_m": a.width_m, "height_m": a.height_m}
     return out, params
-
-
-def run_of(m: Model):
-    """The model as a run in memory (:class:`cdem_post.run.Run`)."""
-    import cdem_post
-
-    incs, params = increments(m)
-    return cdem_post.from_arrays(incs, params)
 
 
 # -- the answers -------------------------------------------------------------------------------------
@@ -223,7 +220,7 @@ def expected_faults(m: Model, r_min_length: float = 10.0) -> list[dict]:
     ``scored``: whether the trace is at least ``r_min_length`` radii long."""
     a = m.assembly
     r = a.radius_m
-    x0, y0, _ = elements(a)
+    x0, y0, _ = model_elements(m)
     top = a.height_m
     out = []
     for k, f in enumerate(m.faults):
@@ -393,10 +390,16 @@ def random_model(rng: np.random.Generator, small: bool = False, seeds: int = 2) 
             f = Fault(x, float(rng.uniform(20.0, 85.0)), towards, slip() * (1 if what == "normal" else -1), zone())
             new = [f]
         elif what == "listric":
-            top = float(rng.uniform(55.0, 80.0))
-            new = [Fault(x, top, towards, slip(), zone(), float(rng.uniform(10.0, 0.5 * top)))]
             if faults:  # a listric fault goes first (its answers assume unfaulted horizons)
                 continue
+            top = float(rng.uniform(55.0, 80.0))
+            # the arc's circle must leave the box on the far side (its other branch would be a second
+            # fault): 2 R sin(top) beyond the far wall
+            room = (width - x if towards > 0 else x) + 10 * r
+            lowest = np.degrees(np.arccos(min(np.cos(np.radians(top)) + 2 * height * np.sin(np.radians(top)) / room, 1.0)))
+            if lowest > 0.6 * top:
+                continue
+            new = [Fault(x, top, towards, slip(), zone(), float(rng.uniform(max(10.0, lowest), 0.6 * top)))]
         elif what == "graben":
             d1, d2 = (float(v) for v in rng.uniform(45.0, 80.0, 2))
             span = height * (1 / np.tan(np.radians(d1)) + 1 / np.tan(np.radians(d2)))
@@ -470,3 +473,59 @@ def score_model(m: Model, faults_table, min_throw_d: float = 2.0) -> dict:
                         "top_error_r": float(np.hypot(f["x_top_m"] - e["x_top_m"], f["y_top_m"] - e["y_top_m"]) / r)})
     return {"tp": len(tp), "fn": int(sum(scored)) - len(tp), "fp": len(fp), "expected": int(sum(scored)),
             "measured": len(traces), "matches": matches, "false_positives": fp, "expected_faults": expected}
+
+
+# -- wedges -----------------------------------------------------------------------------------------
+
+def wedge_model(rng: np.random.Generator, small: bool = False, seeds: int = 2) -> Model:
+    """A random kinematic wedge: a prism whose surface falls 3-12° from a backstop at x = 0 to its front
+    (flat beyond), cut by 2-4 forethrusts (reverse faults dipping 25-40° towards the backstop, slipping
+    2-4 element diameters; from the hinterland to the front, each carrying the older ones), the frontal
+    one at the front: material moves towards +x."""
+    kind = str(rng.choice(("cdem", "ftb")))
+    w, h, radius = BOXES["ftb"]  # wide and thin: every thrust reaches the base inside the box
+    if small:
+        w, h = 0.5 * w, 40.0
+    a = Assembly(kind, w, h, radius, walls=bool(rng.random() < 0.5), seed=int(rng.integers(seeds)))
+    r, width, height = radius, a.width_m, a.height_m
+    front = float(rng.uniform(0.55, 0.75)) * width
+    slope = float(rng.uniform(3.0, min(12.0, np.degrees(np.arctan(0.5 * height / front)))))
+    m = Model(a, (), increments=4, slope_deg=slope, front_m=front)
+    n = int(rng.integers(2, 5))
+    spacing = float(rng.uniform(0.1, 0.16)) * width
+    faults = []
+    for x in [front - k * spacing for k in range(n)][::-1]:  # hinterland first
+        # each plane through its top on the carved surface (given where it meets the box's top height),
+        # reaching the base at least a tenth of the width from the backstop: the whole hinterland rides it
+        dip = float(rng.uniform(25.0, 40.0))
+        depth = float(_carved_top(m, x))
+        if x - depth / np.tan(np.radians(dip)) < 0.1 * width:
+            continue
+        faults.append(Fault(x + (height - depth) / np.tan(np.radians(dip)), dip, -1,
+                            -float(rng.uniform(2.0, 4.0)) * 2 * r))
+    if not faults:
+        return wedge_model(rng, small, seeds)
+    return Model(a, tuple(faults), increments=4, slope_deg=slope, front_m=front, label=f"wedge-{len(faults)}")
+
+
+def expected_wedge(m: Model, share: float) -> dict:
+    """The wedge at ``share`` of the run: its front (where the frontal thrust meets the surface, m), the
+    surface (the tops of the elements, binned every 2 r) and the surface slope (degrees, + falling
+    towards the front) of the line fitted to it between the backstop (the hindmost element) and the
+    front."""
+    a = m.assembly
+    r = a.radius_m
+    x0, y0, rad = model_elements(m)
+    px, py = positions(m, x0, y0, share)
+    edges = np.arange(px.min() - r, px.max() + 2 * r, 2 * r)
+    k = np.digitize(px, edges)
+    top = np.full(edges.size + 1, -np.inf)
+    np.maximum.at(top, k, py + rad)
+    centres = np.r_[edges[0], edges[:-1] + r, edges[-1]]
+    ok = np.isfinite(top)
+    surface = np.column_stack([centres[ok], top[ok]])
+    front = m.front_m
+    seg = surface[(surface[:, 0] >= px.min()) & (surface[:, 0] <= front)]
+    slope = -float(np.degrees(np.arctan(np.polyfit(seg[:, 0], seg[:, 1], 1)[0])))
+    return {"front_x_m": front, "surface": surface, "surface_slope_deg": slope,
+            "frontal_slip_d": abs(m.faults[-1].slip_m) * share / (2 * r)}

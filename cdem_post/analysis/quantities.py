@@ -126,8 +126,8 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     _q("gamma_max", "maximum shear strain γmax", ("gamma_max",), _strain_column("gamma_max"),
        "maximum shear strain (cdem's convention), NaN where the fit is ill-conditioned", cmap="magma", robust=True),
     _q("neighbour_slip", "slip past reference neighbours (m)", ("neighbour_slip_m", "neighbour_strain"),
-       _neighbour_slip, "neighbour_slip_m: the largest displacement jump to a reference neighbour (m), on "
-       "elements that gained neighbours; neighbour_strain: that jump over the pair's distance", cmap="magma",
+       _neighbour_slip, "neighbour_slip_m: the largest displacement jump to a reference neighbour (m); "
+       "neighbour_strain: that jump over the pair's distance", cmap="magma",
        robust=True),
     _q("gamma_max_inplane", "in-plane maximum shear strain", ("gamma_max_inplane",),
        _strain_column("gamma_max_inplane"), "in-plane maximum shear strain", cmap="magma"),

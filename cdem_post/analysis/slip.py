@@ -11,13 +11,13 @@ straddles the fault turns inside out (det F ≤ 0) or is ill conditioned.
 
 Per element:
 
-- ``neighbour_slip_m``: the largest |Δu| (m) to its reference neighbours, on an element that gained a
-  neighbour (one within reach now that was not in the reference: material moved past it);
+- ``neighbour_slip_m``: the largest |Δu| (m) to its reference neighbours;
 - ``neighbour_strain``: the largest |Δu| / d over them (d: the pair's reference distance), a strain:
   about γ in a homogeneous simple shear γ, the slip over the element size across a sharp fault.
 
-Both are 0 on an element that gained no neighbour (one on a face its neighbours left: a fault scarp,
-the top of a footwall) and NaN where it has no reference neighbour present in both increments.
+NaN where an element has no reference neighbour present in both increments. (An element on a face
+that its neighbours left, a fault scarp, has a jump too: the structure analysis leaves out the
+elements on the model's outline.)
 """
 
 from __future__ import annotations
@@ -65,19 +65,6 @@ def pair_slip(run: Run, current: int, reference: int, reach: float = REACH) -> d
             "across_m": (duy * bx - dux * by) / d}
 
 
-def _gained(run: Run, current: int, reference: int, reach: float) -> np.ndarray:
-    """Per element: whether it has a neighbour now (its centre within ``reach`` times the radii's sum)
-    that was not its reference neighbour: it lies on a surface along which material moved past it, not
-    on a face that its neighbours left (a fault scarp, the top of a footwall)."""
-    now = reference_pairs(run, current, reach)
-    before = reference_pairs(run, reference, reach)
-    n = max(len(run[current]), len(run[reference]))
-    new = ~np.isin(now[:, 0] * n + now[:, 1], before[:, 0] * n + before[:, 1])
-    out = np.zeros(len(run[current]), bool)
-    out[now[new].ravel()] = True
-    return out
-
-
 def neighbour_slip(run: Run, current=-1, reference="total", lag: int | None = None, reach: float = REACH) -> dict:
     """Per element of the current increment: ``neighbour_slip_m`` and ``neighbour_strain`` (module
     docstring), remembered by the run."""
@@ -92,14 +79,10 @@ def neighbour_slip(run: Run, current=-1, reference="total", lag: int | None = No
         jump = np.hypot(p["along_m"], p["across_m"])
         slip = np.full(n, -np.inf)
         strain = np.full(n, -np.inf)
-        gained = _gained(run, i, k, reach)
         for rows in (p["i"], p["j"]):
-            on = gained[rows]
-            np.maximum.at(slip, rows[on], jump[on])
-            np.maximum.at(strain, rows[on], jump[on] / p["distance_m"][on])
-        has = np.zeros(n, bool)  # elements with a reference neighbour present at both increments
-        has[p["i"]] = has[p["j"]] = True
-        return {"neighbour_slip_m": np.where(has, np.maximum(slip, 0.0), np.nan),
-                "neighbour_strain": np.where(has, np.maximum(strain, 0.0), np.nan)}
+            np.maximum.at(slip, rows, jump)
+            np.maximum.at(strain, rows, jump / p["distance_m"])
+        return {"neighbour_slip_m": np.where(slip >= 0, slip, np.nan),
+                "neighbour_strain": np.where(strain >= 0, strain, np.nan)}
 
     return run.remembered(("neighbour_slip", i, k, reach), compute)

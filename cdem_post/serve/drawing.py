@@ -84,6 +84,7 @@ def fault_data(run, index: int) -> tuple[dict, dict]:
 
     faults = structure(run, index).faults
     xs, ys, colors, lx, ly, text = [], [], [], [], [], []
+    hover = {key: [] for key in FAULT_HOVER}
     for _, f in faults.iterrows():
         xy = np.asarray(f["geometry"].coords)
         xs.append(xy[:, 0])
@@ -92,7 +93,24 @@ def fault_data(run, index: int) -> tuple[dict, dict]:
         lx.append(float(xy[0, 0]))
         ly.append(float(xy[0, 1]))
         text.append(fault_label(f))
-    return {"xs": xs, "ys": ys, "color": colors}, {"x": lx, "y": ly, "text": text}
+        for key, value in fault_hover(f).items():
+            hover[key].append(value)
+    return {"xs": xs, "ys": ys, "color": colors, **hover}, {"x": lx, "y": ly, "text": text}
+
+
+#: the fault layer's hover: what each fault's measures and their spreads read
+FAULT_HOVER = ("fault", "dip", "sense", "throw", "heave")
+
+
+def fault_hover(f) -> dict[str, str]:
+    """One fault row's hover texts: 'F3', '62.1° ± 1.4° to +x', 'normal (down to +x)', '410 ± 12 m'."""
+    def pm(value, sd, unit, digits=0):
+        spread = f" ± {sd:,.{digits}f}{unit}" if np.isfinite(sd) else ""
+        return f"{value:,.{digits}f}{unit}{spread}" if np.isfinite(value) else "-"
+
+    return {"fault": f"F{int(f['fault'])}", "dip": pm(f["dip_deg"], f["dip_sd_deg"], "°", 1) + f" to {f['dips_towards']}",
+            "sense": f"{f['sense']} (down to {f['down_to']})", "throw": pm(f["throw_m"], f["throw_sd_m"], " m"),
+            "heave": pm(f["heave_m"], f["heave_sd_m"], " m")}
 
 
 def palette(cmap_name: str, n: int = 256) -> list[str]:
@@ -163,7 +181,8 @@ def empty_faults(k: int | None = None):
     """(traces, labels) sources of a panel's fault layer."""
     from bokeh.models import ColumnDataSource
 
-    return (ColumnDataSource({"xs": [], "ys": [], "color": []}, name=None if k is None else f"faults-{k}"),
+    return (ColumnDataSource({"xs": [], "ys": [], "color": [], **{key: [] for key in FAULT_HOVER}},
+                             name=None if k is None else f"faults-{k}"),
             ColumnDataSource({"x": [], "y": [], "text": []}, name=None if k is None else f"fault-labels-{k}"))
 
 
@@ -183,8 +202,10 @@ def drawing_figure(x_range, y_range, elements, faults, mapper, backend: str = "w
     fig.add_tools(HoverTool(renderers=[disks], tooltips=[("row", "@row"), ("layer", "@layer"),
                                                           ("radius", "@r{0.0} m"), ("value", "@value{0.000}")]))
     traces, labels = faults
-    fig.multi_line(xs="xs", ys="ys", line_color="black", line_width=5, source=traces)
+    casing = fig.multi_line(xs="xs", ys="ys", line_color="black", line_width=5, source=traces)
     fig.multi_line(xs="xs", ys="ys", line_color="color", line_width=3, source=traces)
+    fig.add_tools(HoverTool(renderers=[casing], line_policy="interp",
+                            tooltips=[(key, f"@{key}") for key in FAULT_HOVER]))
     fig.text(x="x", y="y", text="text", source=labels, text_font_size="9pt", x_offset=4, y_offset=-6,
              background_fill_color="white", background_fill_alpha=0.8)
     bar = ColorBar(color_mapper=mapper, title="", name=colorbar_name, width=14, visible=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import socket
 import subprocess
@@ -487,5 +488,11 @@ def test_the_faults_toggle_draws_the_measured_traces(served, browser):
     page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('faults-0').data.xs.length > 0", timeout=60_000)
     labels = page.evaluate("() => Bokeh.documents[0].get_model_by_name('fault-labels-0').data.text")
     assert labels and all(t.startswith("F") and "°" in t for t in labels)
+    # the hover reads each measure with its spread
+    hover = page.evaluate("() => { const d = Bokeh.documents[0].get_model_by_name('faults-0').data;"
+                          " return [d.dip, d.throw, d.sense]; }")
+    assert all(re.fullmatch(r"[\d.]+° ± [\d.]+° to [+-]x", t) for t in hover[0])
+    assert all(re.fullmatch(r"[\d,]+ ± [\d,]+ m", t) for t in hover[1])
+    assert all(re.fullmatch(r"(normal|reverse|subvertical) \(down to [+-]x\)", t) for t in hover[2])
     page.get_by_role("button", name="faults").click()
     page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('faults-0').data.xs.length == 0", timeout=10_000)

@@ -12,8 +12,10 @@ import pytest
 
 import cdem_post
 from cdem_engine.synthetic import SyntheticFault, compare_faults, expected_faults, write_synthetic
-from cdem_post.analysis import faults as fl
 from cdem_post.analysis import structures as st
+from cdem_post.analysis.structures import faults as fl
+from cdem_post.analysis.structures import regimes, rules, tracking
+from cdem_post.analysis.structures.throw import cutoffs
 from cdem_post.analysis.structures import structure
 from cdem_post.cli import main
 
@@ -98,11 +100,11 @@ def test_fault_identity_follows_through_time(synthetic_runs):
 
 
 def _fault(xy, throw=100.0):
-    return st._Fault(np.asarray(xy, float), "total", {"throw_m": throw})
+    return rules.MeasuredFault(np.asarray(xy, float), "total", {"throw_m": throw})
 
 
 def _snapshot(index, traces):
-    return st._Snapshot(index, [_fault(t) for t in traces], [], [], np.zeros((0, 2)), [], {})
+    return rules.Snapshot(index, [_fault(t) for t in traces], [], [], np.zeros((0, 2)), [], {})
 
 
 def test_tracking_a_merge_keeps_the_older_fault_and_a_split_continues_as_the_longer():
@@ -112,9 +114,9 @@ def test_tracking_a_merge_keeps_the_older_fault_and_a_split_continues_as_the_lon
     joined = [[0, 2000], [0, 1000], [300, 500], [600, 1000], [600, 2000]]
     snaps = [_snapshot(0, [left]), _snapshot(1, [left, right]), _snapshot(2, [joined]),
              _snapshot(3, [left, [[600, 2000], [600, 1600]]])]
-    snaps = [st._Snapshot(s.index, [_fault(st._dense(f.xy, r)) for f in s.faults], [], [], s.surface, [], {})
+    snaps = [rules.Snapshot(s.index, [_fault(fl.dense(f.xy, r)) for f in s.faults], [], [], s.surface, [], {})
              for s in snaps]
-    ids, history = st._track(snaps, r, st.StructureRules())
+    ids, history = tracking.track(snaps, r, st.StructureRules())
     assert ids[0] == [1] and ids[1] == [1, 2]
     assert ids[2] == [1]  # the merged fault is the older one
     assert history[2]["merged_into"] == 1
@@ -144,7 +146,7 @@ def test_cut_offs_of_a_horizon_offset_by_a_known_throw():
     x_fw = np.linspace(-3000, -200, 100)
     x_hw = np.linspace(throw / np.tan(dip) + 200, 3000, 100)
     pieces = [(7, np.column_stack([x_fw, np.full(100, 0.0)])), (7, np.column_stack([x_hw, np.full(100, -throw)]))]
-    (cut,) = st._cutoffs(fault, pieces, r, st.StructureRules())
+    (cut,) = cutoffs(fault, pieces, r, st.StructureRules())
     assert cut["horizon"] == 7
     assert cut["throw_m"] == pytest.approx(throw, abs=1.0)
     assert cut["heave_m"] == pytest.approx(throw / np.tan(dip), abs=2.0)
@@ -171,7 +173,7 @@ def test_the_steepest_limb_and_relief_of_a_monocline():
     r = 50.0
     x = np.linspace(0, 10_000, 1001)
     limb = np.clip((x - 4000) * np.tan(np.radians(30)), 0, 2000 * np.tan(np.radians(30)))
-    (fold,) = st._folds([(12, np.column_stack([x, 1000 + limb]))], r, st.StructureRules())
+    (fold,) = regimes.fold_measures([(12, np.column_stack([x, 1000 + limb]))], r, st.StructureRules())
     assert fold["steepest_limb_dip_deg"] == pytest.approx(30.0, abs=0.5)
     assert fold["relief_m"] == pytest.approx(2000 * np.tan(np.radians(30)))
     assert 4000 < fold["x_steepest_limb_m"] < 6000
@@ -307,6 +309,7 @@ def test_serve_fault_layer_holds_the_traces(synthetic_runs):
     traces, labels = fault_data(run, len(run) - 1)
     assert len(traces["xs"]) == 2 and len(labels["text"]) == 2
     assert all(t.startswith("F") and "°" in t for t in labels["text"])
+    assert all(re.fullmatch(r"[\d,]+ ± [\d,]+ m", t) for t in traces["throw"])
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -4,7 +4,7 @@ The rule (its parameters are the fields of :class:`FaultRules`; lengths in maxim
 ``r``, so one rule serves every element size):
 
 1. The field is γmax of the least-squares strain (:mod:`cdem_post.analysis.strain`), painted on the
-   element grid (:mod:`cdem_post.analysis.fields`), capped at ``gamma_cap`` (near-degenerate fits
+   element grid (:mod:`cdem_post.analysis.structures.image`), capped at ``gamma_cap`` (near-degenerate fits
    give absurd values) and smoothed by a Gaussian of ``smoothing_r``·r.
 2. **Localised** is ``background_factor`` times the field's median over the model, and at least
    ``min_gamma``: DEM assemblies strain everywhere a little, a fault is many times the background.
@@ -26,48 +26,26 @@ The rule (its parameters are the fields of :class:`FaultRules`; lengths in maxim
    ``contrast_r``·r away on its more strained side (a ridge in a flowing, evenly sheared layer is not a
    fault).
 
-Horizons then check and measure what the faults offset (:mod:`cdem_post.analysis.structures`).
+Horizons then check and measure what the faults offset (:mod:`cdem_post.analysis.structures.horizons`, :mod:`~cdem_post.analysis.structures.throw`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numba import njit
 from scipy import ndimage as ndi
+from scipy.spatial import cKDTree
 
-from cdem_post.analysis.fields import smooth_image
-
-
-@dataclass(frozen=True)
-class FaultRules:
-    """Parameters of the fault rule (module docstring); lengths in maximum element radii."""
-
-    smoothing_r: float = 2.0
-    gamma_cap: float = 10.0
-    background_factor: float = 2.0
-    min_gamma: float = 0.1
-    peak_factor: float = 1.5
-    edge_r: float = 1.0
-    twig_r: float = 4.0
-    join_angle_deg: float = 35.0
-    bridge_r: float = 2.0
-    min_length_r: float = 10.0
-    min_straightness: float = 0.7
-    side_r: float = 3.0
-    min_offset_r: float = 0.5
-    contrast_r: float = 4.0
-    max_width_r: float = 24.0
-    broad_r: float = 6.0
-    kink_deg: float = 50.0
-    min_contrast: float = 1.0
+from cdem_post.analysis.structures.image import ElementGrid, smooth_image
+from cdem_post.analysis.structures.rules import FaultRules, MeasuredFault, StructureRules
 
 
 @njit(cache=True)
-def _ridge(f, inside, low):
+def _ridge(f, inside, low, min_curvature):
     """Pixels of ``f`` (> low, inside) that are its maximum across the ridge: the two bilinear samples
-    one pixel away along the eigenvector of the Hessian's most negative eigenvalue are not larger."""
+    one pixel away along the eigenvector of the Hessian's most negative eigenvalue are not larger, and
+    that eigenvalue is at least ``min_curvature`` (per pixel², in magnitude: a ridge, not the noise of
+    a plateau)."""
     ny, nx = f.shape
     out = np.zeros((ny, nx), np.bool_)
     for i in range(1, ny - 1):
@@ -83,7 +61,7 @@ def _ridge(f, inside, low):
             half = 0.5 * (hxx + hyy)
             rad = np.sqrt(0.25 * (hxx - hyy) ** 2 + hxy * hxy)
             l1 = half - rad
-            if l1 >= 0.0:
+            if l1 >= -min_curvature:
                 continue
             if abs(hxy) > 1e-300:
                 ex, ey = l1 - hyy, hxy
@@ -231,11 +209,16 @@ def skeleton_traces(field, depth_px, zone, level: float, r_px: float, rules: Fau
     from skimage.morphology import remove_small_holes, skeletonize
 
     inside = (depth_px > max(rules.edge_r * r_px, 1.0)) & zone
-    ridge = _ridge(np.log(np.where(np.isfinite(field) & (field > 0), field, 1e-300)), inside, np.log(level))
+    # a ridge narrower than broad_r (its log's curvature at least 1 / broad_r²): noise on a plateau is not one
+    ridge = _ridge(np.log(np.where(np.isfinite(field) & (field > 0), field, 1e-300)), inside, np.log(level),
+                   1.0 / (rules.broad_r * r_px) ** 2)
     # a broad zone of even strain (a plateau) has no ridge at this scale: the ridge of the field smoothed
-    # to ``broad_r``·r finds its middle (and lies on the narrow ridges, which it does not join)
+    # to ``broad_r``·r finds its middle; away from the narrow ridges only (beside one it is the same
+    # ridge, drawn less exactly)
     coarse = smooth_image(field, np.sqrt(max(rules.broad_r ** 2 - rules.smoothing_r ** 2, 1.0)) * r_px, depth_px > 0)
-    ridge |= _ridge(np.log(np.where(np.isfinite(coarse) & (coarse > 0), coarse, 1e-300)), inside, np.log(level))
+    broad = _ridge(np.log(np.where(np.isfinite(coarse) & (coarse > 0), coarse, 1e-300)), inside, np.log(level), 0.0)
+    near = ndi.distance_transform_edt(~ridge) <= 0.5 * rules.broad_r * r_px
+    ridge |= broad & ~near
     # join ridge pixels up to about 2 r apart (a void or a kink breaks a ridge), then thin the band again
     reach = max(int(round(rules.bridge_r * r_px)), 1)
     ridge = ndi.binary_dilation(ridge, _disk(reach)) & zone
@@ -428,3 +411,132 @@ def wall_normals(xy) -> tuple[np.ndarray, np.ndarray]:
     n = np.column_stack([-t[:, 1], t[:, 0]])
     n[n[:, 1] < 0] *= -1
     return t, n
+
+
+def traces(field, solid, depth_px, level, r_px, fr: FaultRules):
+    if not np.isfinite(level):
+        return []
+    zone = zones(field, solid, level, fr)
+    if not zone.any():
+        return []
+    return skeleton_traces(field, depth_px, zone, level, r_px, fr)
+
+
+def _to_outline(top, up, grid: ElementGrid, air_distance, r: float, rules: StructureRules):
+    """(end, reaches): a fault's end carried along ``up`` (its dip, up at the top, down at the base)
+    to the model's outline when it lies within ``surface_r``·r of the outside (a tip inside the model
+    otherwise, left where it is). ``air_distance``: each pixel's distance (m) to the nearest pixel
+    outside the model."""
+    if not grid.sample(air_distance, *top.reshape(2, 1))[0] <= rules.surface_r * r:
+        return top, False
+    # walk on to the first point within a radius of the outside (the top of the lower wall, where
+    # the other wall's face is exposed above: a scarp, or the cave under an overhang)
+    steps = np.vstack([top, top + np.outer(np.arange(1, int(4 * rules.surface_r) + 1) * 0.25 * r, up)])
+    depth = np.nan_to_num(grid.sample(air_distance, *steps.T), nan=0.0)
+    near = np.flatnonzero(depth <= r)
+    return steps[near[0] if near.size else int(np.argmin(depth))], True
+
+
+def describe(xy, found_in, grid, fields, r, rules) -> MeasuredFault | None:
+    """A trace's measures (module docstring), or None when it is not a fault (rule 5)."""
+    fr = rules.faults
+    xy = unhooked(xy, r)
+    if xy[0, 1] < xy[-1, 1]:
+        xy = xy[::-1]  # top first
+    length = polyline_length(xy)
+    if length < fr.min_length_r * r or np.hypot(*(xy[-1] - xy[0])) < fr.min_straightness * length:
+        return None
+    t, n = wall_normals(xy)
+    n_pts = len(xy)  # resampled evenly: the middle 80 % of the points is the middle 80 % of the length
+    mid = np.arange(int(0.1 * n_pts), max(int(np.ceil(0.9 * n_pts)), int(0.1 * n_pts) + 2))
+    side = fr.side_r * r
+    hw = xy[mid] + side * n[mid]
+    fw = xy[mid] - side * n[mid]
+    du = np.column_stack([grid.sample(fields["ux"], *hw.T) - grid.sample(fields["ux"], *fw.T),
+                          grid.sample(fields["uy"], *hw.T) - grid.sample(fields["uy"], *fw.T)])
+    ok = np.isfinite(du).all(axis=1)
+    if ok.sum() < 2:
+        return None
+    along = np.median(np.sum(du[ok] * t[mid][ok], axis=1))  # + when the hanging wall went down the dip
+    rel = np.median(du[ok], axis=0)
+    rel_sd = 1.4826 * np.median(np.abs(du[ok] - rel), axis=0)  # the walls' offset's spread along the trace
+    # the side that went down: the hanging wall's (the side the normals point to) when it fell
+    hanging_side = np.sign(np.median(n[mid][ok][:, 0])) or 1.0
+    down_to = "+x" if (hanging_side > 0) == (rel[1] < 0) else "-x"
+    if abs(along) < fr.min_offset_r * r:
+        return None
+    # localised: the strain on the trace stands above the strain of its walls, in a narrow zone
+    gamma_field = fields["gamma_" + found_in]
+    width = _width(gamma_field, grid, xy[mid], n[mid], r)
+    if width > fr.max_width_r * r:
+        return None
+    flank = max(fr.contrast_r * r, 0.5 * width + 2.0 * r)  # the walls: beyond the zone
+    on = _median(grid.sample(gamma_field, *xy[mid].T))
+    walls = _median(np.fmax(grid.sample(gamma_field, *(xy[mid] + flank * n[mid]).T),
+                                 grid.sample(gamma_field, *(xy[mid] - flank * n[mid]).T)))
+    # a zone wider than narrow_width_r is a fault only where its walls barely strain (a flowing layer's
+    # broad shear is not one)
+    if not on >= (fr.min_contrast if width <= fr.narrow_width_r * r else fr.broad_contrast) * walls:
+        return None
+    # the top: extended to the surface when it ends just below it
+    top_part = part(xy, 0.0, rules.end_fraction)
+    up = top_part[0] - top_part[-1]
+    up = up / max(np.hypot(*up), 1e-12)
+    top, reaches = _to_outline(xy[0], up, grid, fields["air_distance"], r, rules)
+    if reaches and np.hypot(*(top - xy[0])) > 0:
+        xy = np.vstack([top, xy])
+    base_part = part(xy, 1.0 - rules.end_fraction, 1.0)
+    down = base_part[-1] - base_part[0]
+    base, floored = _to_outline(xy[-1], down / max(np.hypot(*down), 1e-12), grid, fields["air_distance"], r, rules)
+    if floored and np.hypot(*(base - xy[-1])) > 0:
+        xy = np.vstack([xy, base])
+    towards = "+x" if xy[-1, 0] >= xy[0, 0] else "-x"
+    if mean_dip(xy) >= rules.subvertical_deg:  # near vertical: which wall is the hanging one is moot
+        along = np.nan
+    gamma = grid.sample(fields["gamma_total"], *xy.T)
+    row = {"x_top_m": xy[0, 0], "y_top_m": xy[0, 1], "x_base_m": xy[-1, 0], "y_base_m": xy[-1, 1],
+           "reaches_surface": reaches, "length_m": polyline_length(xy), "dip_deg": mean_dip(xy),
+           "dip_top_deg": dip_of(part(xy, 0.0, rules.end_fraction)),
+           "dip_base_deg": dip_of(part(xy, 1.0 - rules.end_fraction, 1.0)),
+           "dip_sd_deg": dip_spread(xy, r), "zone_width_m": width,
+           "dips_towards": towards, "down_to": down_to,
+           "sense": "subvertical" if np.isnan(along) else ("normal" if along > 0 else "reverse"),
+           "slip_m": float(np.hypot(*rel)), "slip_throw_m": float(abs(rel[1])), "slip_heave_m": float(abs(rel[0])),
+           "slip_throw_sd_m": float(rel_sd[1]), "slip_heave_sd_m": float(rel_sd[0]),
+           "gamma_max": float(np.nanmedian(gamma)) if np.isfinite(gamma).any() else np.nan}
+    return MeasuredFault(xy, found_in, row)
+
+
+def _median(values) -> float:
+    """The median of the finite values (NaN when there are none)."""
+    v = np.asarray(values)
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if v.size else np.nan
+
+
+def _width(field, grid: ElementGrid, points, normals, r: float) -> float:
+    """The median full width (m) at half maximum of ``field`` across a trace: along each point's
+    normal, how far the field stays above half its value on the trace, on both sides (at most 20 r)."""
+    offsets = np.arange(0.25, 20.0, 0.25) * r
+    centre = grid.sample(field, *points.T)
+    width = np.zeros(len(points))
+    for sign in (-1.0, 1.0):
+        at = points[:, None, :] + sign * offsets[None, :, None] * normals[:, None, :]  # (points, offsets, 2)
+        samples = grid.sample(field, at[..., 0].ravel(), at[..., 1].ravel()).reshape(len(points), len(offsets))
+        below = ~(samples > 0.5 * centre[:, None])  # NaN (outside the model) ends the zone too
+        first = np.where(below.any(axis=1), below.argmax(axis=1), len(offsets) - 1)
+        width += offsets[first]
+    ok = np.isfinite(centre)
+    return float(np.median(width[ok])) if ok.any() else np.inf
+
+
+def overlap(a, b, tol: float) -> float:
+    """The share of polyline a's points within ``tol`` of polyline b's points."""
+    if len(a) == 0 or len(b) == 0:
+        return 0.0
+    d, _ = cKDTree(b).query(a, distance_upper_bound=tol)
+    return float(np.mean(d <= tol))
+
+
+def dense(xy, step):
+    return smooth_polyline(xy, step, 0.0)

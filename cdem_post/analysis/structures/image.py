@@ -1,4 +1,5 @@
-"""Per-element values as images of the model: the grid that the structure analysis reads.
+"""Per-element values as images of the model: the grid that the structure analysis reads, and the
+localisation field it finds faults in.
 
 A regular grid of square pixels covers the present elements. Each pixel belongs to the element
 of smallest *power distance* ``d² − r²`` among those whose centre lies within ``r + dilate_m`` of
@@ -20,6 +21,10 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 from scipy import ndimage as ndi
+
+from cdem_post.analysis.quantities import values
+from cdem_post.analysis.slip import neighbour_slip
+from cdem_post.run import Run
 
 
 @njit(cache=True)
@@ -139,3 +144,13 @@ def element_grid(x, y, radius, use, pixel_m: float, dilate_m: float, margin_m: f
     ny = int(math.ceil((float(np.max(y[use])) + reach - y0) / pixel_m)) + 1
     owner = _owner_grid(x, y, radius, use, x0, y0, float(pixel_m), nx, ny, float(dilate_m))
     return ElementGrid(x0, y0, float(pixel_m), owner)
+
+
+def localisation(run: Run, current: int, reference: int, cap: float, exposed) -> np.ndarray:
+    """The localisation field of the current increment's elements since ``reference``: the larger of
+    γmax (where its fit is well conditioned) and the neighbour strain (the largest displacement jump to
+    a reference neighbour over their distance, :mod:`cdem_post.analysis.slip`) where the element is not
+    ``exposed`` (on the model's outline: a scarp's face left its neighbours behind), capped at ``cap``."""
+    gamma = values(run, current, "gamma_max", reference)
+    jump = np.where(exposed, np.nan, neighbour_slip(run, current, reference)["neighbour_strain"])
+    return np.minimum(np.fmax(gamma, jump), cap)

@@ -1,0 +1,106 @@
+"""Throw and heave: the separation of each horizon's two cut-offs on a fault (docs/STRUCTURE.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage as ndi
+from scipy.spatial import cKDTree
+
+from cdem_post.analysis.structures import faults as fl
+from cdem_post.analysis.structures.rules import MeasuredFault, StructureRules
+
+
+def cut_width(fault: MeasuredFault, r: float, rules: StructureRules) -> float:
+    """How far (m) from a fault its horizons are cut: ``cut_r``·r, or half its zone's width and one r
+    more (the horizons inside a shear zone are dragged: its cut-offs lie outside it)."""
+    return max(rules.cut_r * r, 0.5 * fault.row.get("zone_width_m", 0.0) + r)
+
+
+def cutoffs(fault: MeasuredFault, pieces, r: float, rules: StructureRules) -> list[dict]:
+    """Throw and heave of each horizon the fault cuts (module docstring).
+
+    On each side of the fault, the cut-off of a horizon is taken on the longest of its pieces that
+    ends near the fault and leads away from it; the line fitted to that piece between 2·r and
+    (2 + ``extrapolation_r``)·r from its end (beyond the drag of the smoothed layer field) is
+    extended to the fault trace."""
+    dense = fl.dense(fault.xy, 0.25 * r)
+    tree = cKDTree(dense)
+    _, normals = fl.wall_normals(dense)
+    reach = cut_width(fault, r, rules) + rules.cutoff_search_r * r
+    best: dict[int, dict[str, tuple[float, np.ndarray]]] = {}
+    for horizon, piece in pieces:
+        for inner in (piece, piece[::-1]):  # the piece seen from each of its ends
+            d, k = tree.query(inner[0])
+            if d > reach:
+                continue
+            side = np.sign(np.dot(inner[0] - dense[k], normals[k]))
+            far = inner[min(len(inner) - 1, max(len(inner) // 2, 1))]
+            if side == 0 or np.sign(np.dot(far - dense[k], normals[k])) != side:
+                continue  # the piece runs along or across the fault, not away from it
+            length = fl.polyline_length(inner)
+            cut = _extended_end(inner, dense, 2.0 * r, (2.0 + rules.extrapolation_r) * r)
+            if cut is None:
+                continue
+            wall = "hanging" if side > 0 else "foot"
+            slot = best.setdefault(horizon, {})
+            if wall not in slot or length > slot[wall][0]:
+                slot[wall] = (length, cut)
+    out = []
+    for horizon, slot in sorted(best.items()):
+        if "hanging" in slot and "foot" in slot:
+            (_, h), (_, f) = slot["hanging"], slot["foot"]
+            out.append({"horizon": horizon, "throw_m": float(abs(f[1] - h[1])), "heave_m": float(abs(f[0] - h[0])),
+                        "x_footwall_m": f[0], "y_footwall_m": f[1], "x_hanging_wall_m": h[0], "y_hanging_wall_m": h[1]})
+    return out
+
+
+def _extended_end(piece, trace, skip_m: float, until_m: float):
+    """Where the line fitted to a piece (given end first) between ``skip_m`` and ``until_m`` of length
+    from its end meets the fault trace's nearest stretch (the piece's end itself when the line runs
+    (nearly) parallel to the fault and meets it more than ``until_m`` away)."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(piece, axis=0).T))])
+    seg = piece[(s >= skip_m) & (s <= until_m)]
+    if len(seg) < 2:
+        seg = piece[s <= until_m] if (s <= until_m).sum() >= 2 else piece[:2]
+    c = seg.mean(axis=0)
+    _, _, vt = np.linalg.svd(seg - c, full_matrices=False)
+    direction = vt[0]
+    k = int(np.argmin(np.hypot(*(trace - piece[0]).T)))
+    lo, hi = max(k - 8, 0), min(k + 9, len(trace))
+    q0, e = trace[lo], trace[hi - 1] - trace[lo]
+    m = np.array([[direction[0], -e[0]], [direction[1], -e[1]]])
+    if abs(np.linalg.det(m)) < 1e-6 * np.hypot(*e):
+        return piece[0]
+    a, _ = np.linalg.solve(m, q0 - c)
+    cut = c + a * direction
+    # a line nearly parallel to the fault meets it far away: the end itself is the better cut-off then
+    return cut if np.hypot(*(cut - piece[0])) <= until_m else piece[0]
+
+
+def spread(cuts: list[dict], row: dict) -> dict:
+    """``throw_sd_m``, ``heave_sd_m``: the robust spread (1.4826 × the median absolute deviation) of the
+    throw and heave over the horizons a fault cuts (it includes the real change of throw with depth of a
+    listric or growing fault); from the walls' offset along the trace when it cuts fewer than three."""
+    if len(cuts) < 3:
+        return {"throw_sd_m": row["slip_throw_sd_m"], "heave_sd_m": row["slip_heave_sd_m"]}
+    out = {}
+    for key in ("throw", "heave"):
+        v = np.array([c[f"{key}_m"] for c in cuts])
+        out[f"{key}_sd_m"] = float(1.4826 * np.median(np.abs(v - np.median(v))))
+    return out
+
+
+def fault_throw(cuts: list[dict]) -> tuple[float, float]:
+    """A fault's (throw, heave) in metres from its horizons' (``cuts``: dicts with ``horizon``,
+    ``throw_m``, ``heave_m``): the profile of throw against horizon after a running median over three
+    consecutive horizons (one bad cut-off does not make the maximum), and the medians of the throw and
+    heave of the horizons whose throw is within 10 % of its maximum (for a planar fault of constant
+    throw all of them; for a growth fault its oldest horizons)."""
+    rows = sorted(cuts, key=lambda c: c["horizon"])
+    throw = np.array([c["throw_m"] for c in rows])
+    heave = np.array([c["heave_m"] for c in rows])
+    if len(rows) >= 3:  # (scipy's mirror padding needs three values)
+        throw = ndi.median_filter(throw, size=3, mode="mirror")
+        heave = ndi.median_filter(heave, size=3, mode="mirror")
+    near = throw >= 0.9 * throw.max()  # the horizons of (nearly) the largest throw: one of them is noise
+    return float(np.median(throw[near])), float(np.median(heave[near]))
