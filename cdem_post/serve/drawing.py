@@ -103,10 +103,12 @@ FAULT_HOVER = ("fault", "dip", "sense", "throw", "heave")
 
 
 def fault_hover(f) -> dict[str, str]:
-    """One fault row's hover texts: 'F3', '62.1° ± 1.4° to +x', 'normal (down to +x)', '410 ± 12 m'."""
+    """One fault row's hover texts: 'F3', '62.1 ± 1.4° to +x', 'normal (down to +x)', '410 ± 12 m'."""
     def pm(value, sd, unit, digits=0):
-        spread = f" ± {sd:,.{digits}f}{unit}" if np.isfinite(sd) else ""
-        return f"{value:,.{digits}f}{unit}{spread}" if np.isfinite(value) else "-"
+        if not np.isfinite(value):
+            return "-"
+        spread = f" ± {sd:,.{digits}f}" if np.isfinite(sd) else ""
+        return f"{value:,.{digits}f}{spread}{unit}"
 
     return {"fault": f"F{int(f['fault'])}", "dip": pm(f["dip_deg"], f["dip_sd_deg"], "°", 1) + f" to {f['dips_towards']}",
             "sense": f"{f['sense']} (down to {f['down_to']})", "throw": pm(f["throw_m"], f["throw_sd_m"], " m"),

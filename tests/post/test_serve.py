@@ -491,7 +491,7 @@ def test_the_faults_toggle_draws_the_measured_traces(served, browser):
     # the hover reads each measure with its spread
     hover = page.evaluate("() => { const d = Bokeh.documents[0].get_model_by_name('faults-0').data;"
                           " return [d.dip, d.throw, d.sense]; }")
-    assert all(re.fullmatch(r"[\d.]+° ± [\d.]+° to [+-]x", t) for t in hover[0])
+    assert all(re.fullmatch(r"[\d.]+ ± [\d.]+° to [+-]x", t) for t in hover[0])
     assert all(re.fullmatch(r"[\d,]+ ± [\d,]+ m", t) for t in hover[1])
     assert all(re.fullmatch(r"(normal|reverse|subvertical) \(down to [+-]x\)", t) for t in hover[2])
     page.get_by_role("button", name="faults").click()

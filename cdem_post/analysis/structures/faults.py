@@ -88,11 +88,6 @@ def _ridge(f, inside, low, min_curvature):
     return out
 
 
-def _disk(radius_px: int) -> np.ndarray:
-    yy, xx = np.mgrid[-radius_px:radius_px + 1, -radius_px:radius_px + 1]
-    return xx * xx + yy * yy <= radius_px * radius_px
-
-
 def localised_level(field, solid, rules: FaultRules) -> float:
     """The level above which the field counts as localised (rule 2)."""
     values = field[solid & np.isfinite(field)]
@@ -220,8 +215,9 @@ def skeleton_traces(field, depth_px, zone, level: float, r_px: float, rules: Fau
     near = ndi.distance_transform_edt(~ridge) <= 0.5 * rules.broad_r * r_px
     ridge |= broad & ~near
     # join ridge pixels up to about 2 r apart (a void or a kink breaks a ridge), then thin the band again
+    # (the dilation by a disk of that radius: the pixels within it of a ridge pixel)
     reach = max(int(round(rules.bridge_r * r_px)), 1)
-    ridge = ndi.binary_dilation(ridge, _disk(reach)) & zone
+    ridge = (ndi.distance_transform_edt(~ridge) <= reach) & zone
     ridge = remove_small_holes(ridge, max_size=int(np.pi * (2 * reach) ** 2))  # no loops round small voids
     skeleton = skeletonize(ridge)
     labels, count = ndi.label(skeleton, np.ones((3, 3), bool))

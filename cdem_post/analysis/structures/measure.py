@@ -91,7 +91,9 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
     level = fl.localised_level(fields["gamma_total"], solid, fr)
     candidates = [(t, "total") for t in fl.traces(fields["gamma_total"], solid, depth_px, level, r_px, fr)]
     level_inc = np.inf
-    if k_incremental is not None:
+    if k_incremental == k_total:  # the lag reaches back to the reference: the two fields are one
+        fields["gamma_incremental"], level_inc = fields["gamma_total"], level
+    elif k_incremental is not None:
         fields["gamma_incremental"] = grid.smooth(localisation(run, i, k_incremental, fr.gamma_cap, exposed), sigma)
         level_inc = fl.localised_level(fields["gamma_incremental"], solid, fr)
         candidates += [(t, "incremental")
@@ -103,6 +105,8 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
               for piece in fl.split_kinks(fl.smooth_polyline(np.column_stack(grid.to_xy(trace_px[:, 0], trace_px[:, 1])),
                                                              grid.pixel_m, r), r, fr.kink_deg)]
     for xy, kind in pieces:
+        if fl.polyline_length(xy) < fr.min_length_r * r:  # (too short to be one: rule 5's first test)
+            continue
         f = fl.describe(xy, kind, grid, fields, r, rules)
         if f is None:
             continue

@@ -28,9 +28,14 @@ def cutoffs(fault: MeasuredFault, pieces, r: float, rules: StructureRules) -> li
     _, normals = fl.wall_normals(dense)
     reach = cut_width(fault, r, rules) + rules.cutoff_search_r * r
     best: dict[int, dict[str, tuple[float, np.ndarray]]] = {}
-    for horizon, piece in pieces:
-        for inner in (piece, piece[::-1]):  # the piece seen from each of its ends
-            d, k = tree.query(inner[0])
+    if not pieces:
+        return []
+    ends = np.array([[p[0], p[-1]] for _, p in pieces])  # (pieces, 2 ends, 2)
+    dist, nearest = tree.query(ends.reshape(-1, 2), distance_upper_bound=reach)
+    dist, nearest = dist.reshape(-1, 2), nearest.reshape(-1, 2)
+    for n, (horizon, piece) in enumerate(pieces):
+        for end, inner in enumerate((piece, piece[::-1])):  # the piece seen from each of its ends
+            d, k = dist[n, end], nearest[n, end]
             if d > reach:
                 continue
             side = np.sign(np.dot(inner[0] - dense[k], normals[k]))

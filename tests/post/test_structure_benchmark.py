@@ -1,0 +1,160 @@
+"""Faults found from the displacement jump, sub-vertical senses, spreads, and a seeded subset of the
+randomized benchmark of known answers (bench/structure_benchmark.py; docs/STRUCTURE.md §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cdem_post
+from cdem_engine import kinematic as km
+from cdem_post.analysis.slip import neighbour_slip, pair_slip
+from cdem_post.analysis.structures import structure
+
+R = 62.5  # the assemblies' maximum radius (m)
+BOX = dict(width_r=100.0, height_r=50.0, radius_m=R)
+
+
+def _run(m: km.Model):
+    return cdem_post.from_arrays(*km.increments(m))
+
+
+def _single(fault: km.Fault, kind="lattice", walls=False, increments=3):
+    return km.Model(km.Assembly(kind, walls=walls, **BOX), (fault,), increments=increments, label="one")
+
+
+def test_the_neighbour_slip_of_a_rigid_offset_is_the_offset():
+    """Blocks either side of a sharp vertical cut, one lowered by 200 m: pairs that straddle the cut
+    slip by 200 m (across the pair's line when it is horizontal), every other pair by nothing."""
+    m = _single(km.Fault(3000.0, 89.9, 1, 200.0), increments=1)
+    run = _run(m)
+    m0 = km.model_elements(m)[0]
+    p = pair_slip(run, 1, 0)
+    straddle = (m0[p["i"]] < 3000.0) != (m0[p["j"]] < 3000.0)
+    jump = np.hypot(p["along_m"], p["across_m"])
+    noise = 8 * m.noise_r * R  # the jitter of two elements
+    assert straddle.sum() > 20
+    assert np.all(np.abs(jump[straddle] - 200.0) < noise) and np.all(jump[~straddle] < noise)
+    level = np.abs(np.diff(np.column_stack([m0[p["i"]], m0[p["j"]]]), axis=1)).ravel() > 1.5 * R  # side by side
+    assert np.all(np.abs(np.abs(p["across_m"][straddle & level]) - 200.0) < noise)
+    slip = neighbour_slip(run, 1, 0)["neighbour_slip_m"]
+    near = np.abs(m0 - 3000.0) < 0.6 * R
+    assert np.all(np.abs(slip[:m0.size][near] - 200.0) < noise)
+
+
+@pytest.mark.parametrize("slip_d", [1.0, 4.0, 12.0])
+def test_a_sharp_fault_is_found_whatever_its_slip(slip_d):
+    """Rigid blocks on one sharp planar fault, disks of nearly one size, no walls (issue 32's first
+    case, lost beyond about two element diameters before the neighbour slip): found, with its dip,
+    throw and heave."""
+    dip = 60.0
+    m = _single(km.Fault(4000.0, dip, 1, slip_d * 2 * R))
+    res = structure(_run(m), "last", progress=False)
+    (e,) = km.expected_faults(m)
+    pairs, _ = km.match_faults([np.asarray(g.coords) for g in res.faults["geometry"]], [e], R)
+    assert len(pairs) == 1 and len(res.faults) == 1
+    f = res.faults.iloc[0]
+    assert f["sense"] == "normal" and f["dips_towards"] == "+x" and f["down_to"] == "+x"
+    assert abs(f["dip_deg"] - dip) <= 3.0
+    assert abs(f["throw_m"] - e["throw_m"]) <= 0.10 * e["throw_m"]
+    if e["heave_m"] >= 4 * R:
+        assert abs(f["heave_m"] - e["heave_m"]) <= 0.15 * e["heave_m"]
+    assert np.hypot(f["x_top_m"] - e["x_top_m"], f["y_top_m"] - e["y_top_m"]) <= 4 * R
+
+
+def test_a_keystone_graben_between_sharp_faults_is_found():
+    """Footwalls moving apart with the keystone dropping between two sharp faults: both found, normal,
+    dipping towards each other, and the graben's width between their tops."""
+    s = 6 * 2 * R
+    left, right = km.Fault(2000.0, 70.0, 1, s), km.Fault(2000.0 + 2 * 3125.0 / np.tan(np.radians(70.0)) + 600, 70.0, -1, s)
+    m = km.Model(km.Assembly("lattice", walls=False, **BOX), (left, right), increments=3, label="graben")
+    res = structure(_run(m), "last", progress=False)
+    ex = km.expected_faults(m)
+    pairs, _ = km.match_faults([np.asarray(g.coords) for g in res.faults["geometry"]], ex, R)
+    assert len(pairs) == 2 == len(res.faults)
+    assert set(res.faults["dips_towards"]) == {"+x", "-x"} and set(res.faults["sense"]) == {"normal"}
+    width = abs(ex[1]["x_top_m"] - ex[0]["x_top_m"])
+    assert res.structure.iloc[-1]["graben_width_m"] == pytest.approx(width, abs=4 * R)
+
+
+@pytest.mark.parametrize("towards", [1, -1])
+@pytest.mark.parametrize("sense", [1, -1])
+def test_a_subvertical_fault_reports_the_side_that_went_down(towards, sense):
+    """Within 10° of vertical the sense is 'subvertical' and ``down_to`` is the side that went down,
+    for either dip direction and either sense (near vertical a degree of dip flipped it between normal
+    and reverse)."""
+    m = _single(km.Fault(3000.0, 86.0, towards, sense * 4 * 2 * R), kind="cdem", walls=True)
+    res = structure(_run(m), "last", progress=False)
+    (e,) = km.expected_faults(m)
+    assert len(res.faults) == 1
+    f = res.faults.iloc[0]
+    assert f["sense"] == "subvertical" == e["sense"]
+    assert f["down_to"] == e["down_to"] == ("+x" if towards * sense > 0 else "-x")
+
+
+def test_every_measure_has_its_spread():
+    """A planar fault: the dip's spread along it is small, the throw's and heave's over its horizons
+    are finite and small beside the throw, in faults.csv's columns."""
+    m = _single(km.Fault(3500.0, 55.0, 1, 5 * 2 * R), kind="cdem", walls=True)
+    f = structure(_run(m), "last", progress=False).faults.iloc[0]
+    assert 0 <= f["dip_sd_deg"] <= 6.0
+    assert np.isfinite(f["throw_sd_m"]) and 0 <= f["throw_sd_m"] <= 0.15 * f["throw_m"]
+    assert np.isfinite(f["heave_sd_m"]) and 0 <= f["heave_sd_m"] <= 0.25 * f["heave_m"]
+    assert f["horizons_cut"] >= 5 and f["throw_from"] == "horizons"
+
+
+def test_the_answers_of_a_crossing_pair():
+    """The kinematic answers themselves: a fault cut by a later one is two pieces offset by its slip;
+    a planar fault's throw and heave are its slip's parts."""
+    a = km.Fault(2000.0, 60.0, 1, 300.0)
+    b = km.Fault(4500.0, 60.0, -1, 500.0)
+    m = km.Model(km.Assembly("cdem", walls=True, **BOX), (a, b), increments=2)
+    ex = km.expected_faults(m)
+    first = [e for e in ex if e["fault"] == 0]
+    assert len(first) == 2  # cut by the second
+    assert all(e["throw_m"] == pytest.approx(300 * np.sin(np.radians(60))) for e in first)
+    gap = min(np.hypot(*(p - q)) for p in first[0]["trace"][[0, -1]] for q in first[1]["trace"][[0, -1]])
+    assert gap == pytest.approx(500.0, abs=3 * R)
+
+
+def test_a_kinematic_wedge_is_measured_at_every_increment():
+    """An imbricate wedge of known surface slope: at every increment after the frontal thrust has
+    slipped two diameters, the surface slope within 1° and the front within 5 r, increment after
+    increment."""
+    checked = 0
+    rng = np.random.default_rng(3)
+    for _ in range(2):
+        m = km.wedge_model(rng, small=True)
+        res = structure(_run(m), "all", progress=False)
+        for _, row in res.structure.iterrows():
+            e = km.expected_wedge(m, row["increment"] / m.increments)
+            if e["frontal_slip_d"] < 2.0:
+                continue
+            checked += 1
+            assert abs(row["wedge_surface_slope_deg"] - e["surface_slope_deg"]) <= 1.0
+            assert abs(row["front_x_m"] - e["front_x_m"]) <= 5 * m.assembly.radius_m
+    assert checked >= 2
+
+
+def test_a_seeded_subset_of_the_benchmark():
+    """30 small random models of the benchmark (bench/structure_benchmark.py --small): recall and
+    precision over the faults of throw >= 2 element diameters, and the errors' 95th percentiles, at
+    what the analysis reaches today (docs/STRUCTURE.md §4; issue 32 asks 0.95, 0.95, 4°, 15 %, 20 %)."""
+    rng = np.random.default_rng(11)
+    tp = fn = fp = 0
+    matches = []
+    for _ in range(30):
+        m = km.random_model(rng, small=True)
+        s = km.score_model(m, structure(_run(m), "last", progress=False).faults)
+        tp, fn, fp = tp + s["tp"], fn + s["fn"], fp + s["fp"]
+        matches += s["matches"]
+    recall, precision = tp / (tp + fn), tp / (tp + fp)
+    assert tp + fn >= 25
+    # today: recall 0.82, precision 0.92, dip error median 3.2° (95th percentile 9.5°), throw error
+    # median 3 % (48 %), sense right 35 of 36
+    assert recall >= 0.80 and precision >= 0.90
+    dip = np.array([r["dip_error_deg"] for r in matches])
+    throw = np.array([r["throw_error"] for r in matches])
+    assert np.median(dip) <= 3.5 and np.percentile(dip, 95) <= 10.0
+    assert np.median(throw) <= 0.05 and np.percentile(throw, 95) <= 0.5
+    assert np.mean([r["sense_ok"] for r in matches]) >= 0.95
