@@ -257,10 +257,11 @@ def cmd_export_series(args) -> int:
 def declare_structure(sp) -> None:
     p = command.sub(sp, "structure", "measure faults, horizons, folds, grabens and wedges (CSV tables)",
             "Measure the run's structures increment by increment (docs/STRUCTURE.md): the horizons (the top of "
-            "each layer, cut where faults offset them) and the surface; the faults, found from localised strain "
-            "(total, and over the last --lag increments) and the offset of their walls, with their top and base, "
-            "length, dip (mean, top, base), dip direction, sense, throw and heave and whether they are active, "
-            "tracked through time; the wedge's taper, front and thrust spacing, the graben's width and depth, "
+            "each layer, cut where faults offset them) and the surface; the faults, found where strain localises or "
+            "neighbours slip past each other (total, and over the last --lag increments) and checked by the offset "
+            "of their walls, with their top and base, length, dip (mean, top, base) and its spread, dip direction, "
+            "sense (subvertical within 10° of vertical) and the side that went down, throw and heave with their "
+            "spreads, zone width and whether they are active, tracked through time; the wedge's taper, front and thrust spacing, the graben's width and depth, "
             "folds' steepest limbs and relief. Writes faults.csv, fault_history.csv, offsets.csv, horizons.csv, "
             "surface.csv, folds.csv and structure.csv to --out and prints a short table.")
     p.add_argument("path", help="run folder, store or displacement table")

@@ -28,7 +28,8 @@ STRUCTURE_INCREMENTS = 60
 
 
 def _structure_section(run: Run, out_dir: str, paths: list[str]) -> str:
-    """The report's structure section (faults over γmax, throw against displacement, the tables);
+    """The report's structure section (faults over γmax and over the neighbour slip, throw against
+    displacement, the tables);
     its figures and tables are appended to ``paths``. Returns the section's HTML."""
     from matplotlib.figure import Figure
 
@@ -44,6 +45,8 @@ def _structure_section(run: Run, out_dir: str, paths: list[str]) -> str:
     render_png(run, os.path.join(out_dir, "faults.png"), -1, color="gamma_max", faults=True, horizons=True,
                structure=res)
     paths.append(os.path.abspath(os.path.join(out_dir, "faults.png")))
+    render_png(run, os.path.join(out_dir, "slip.png"), -1, color="neighbour_slip", faults=True, structure=res)
+    paths.append(os.path.abspath(os.path.join(out_dir, "slip.png")))
     fig = Figure(figsize=(7, 4), layout="constrained")
     plot_throw_history(fig.add_subplot(), res)
     fig.savefig(os.path.join(out_dir, "throw.png"), dpi=110)
@@ -56,6 +59,9 @@ def _structure_section(run: Run, out_dir: str, paths: list[str]) -> str:
     return f"""<h2>Structures</h2>
 <figure><img src='faults.png' alt='faults'><figcaption>Faults (cyan: active, grey: inactive; label: identity, mean
 dip, throw) and horizons over total γmax</figcaption></figure>
+<figure><img src='slip.png' alt='neighbour slip'><figcaption>The same faults over the slip past reference
+neighbours (m): where the walls of a sharp fault slide past each other, the least-squares strain has no
+value (its fits turn inside out) and the jump is the fault's slip</figcaption></figure>
 <figure><img src='throw.png' alt='throw'><figcaption>Throw of each fault against the boundary displacement
 </figcaption></figure>
 <pre>{html.escape(summary_table(res))}</pre>

@@ -298,8 +298,16 @@ def test_report_has_a_structure_section(synthetic_runs, tmp_path):
 
     make_report(run, tmp_path / "rep", animation=False)
     page = (tmp_path / "rep" / "index.html").read_text()
-    assert "<h2>Structures</h2>" in page and "faults.png" in page and "throw.png" in page
+    assert "<h2>Structures</h2>" in page and "faults.png" in page and "throw.png" in page and "slip.png" in page
     assert (tmp_path / "rep" / "structure" / "faults.csv").exists()
+    # the slip picture: the colour map's top along the fault (its walls slid 1 km past each other), its
+    # bottom on most elements
+    from matplotlib import colormaps
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(tmp_path / "rep" / "slip.png").convert("RGB"), float)
+    near = lambda c: (np.abs(rgb - 255 * np.asarray(colormaps["magma"](c)[:3])).sum(axis=2) < 40).sum()  # noqa: E731
+    assert near(1.0) > 500 and near(0.0) > 20 * near(1.0)
 
 
 def test_serve_fault_layer_holds_the_traces(synthetic_runs):
