@@ -1,5 +1,5 @@
 """How fast the structure analysis measures a run (issue targets: one 100,000-element increment in
-<= 2 s, the 62 increments of sample_runs/growth-fold-thrust-belt in <= 20 s, on 2 cores).
+<= 1.5 s, the 62 increments of sample_runs/growth-fold-thrust-belt in <= 5 s, on 2 cores; issue 32).
 
 The 100,000-element increment is cdem2D's real fold-and-thrust belt FTB.txt (42,409 elements, from
 ../shared/data) laid side by side with itself until it has 100,000 elements: real deformation
@@ -90,8 +90,8 @@ def main(argv=None) -> int:
     print(f"growth fold-and-thrust belt: {increments} of {len(growth)} increments, {len(res.fault_history)} faults tracked")
     print(f"structure_s_100k_first_call_s: {first_big:.2f}")
     print(f"structure_s_growth_ftb_first_call_s: {first_growth:.2f}")
-    print(f"structure_s_100k: {t_big:.2f}   (target <= 2 s)")
-    print(f"structure_s_growth_ftb: {t_growth:.2f}   (target <= 20 s)")
+    print(f"structure_s_100k: {t_big:.2f}   (target <= 1.5 s, issue 32)")
+    print(f"structure_s_growth_ftb: {t_growth:.2f}   (target <= 5 s, issue 32)")
     return 0
 
 
