@@ -19,7 +19,9 @@ nav:
       - Calibrate a material: tutorials/02-calibrate-a-material.ipynb
       - Watch a running model: tutorials/03-watch-a-running-model.ipynb
       - Measure the structures: tutorials/04-measure-the-structures.ipynb
+      - How robust is my fault?: tutorials/05-how-robust-is-my-fault.ipynb
   - Measuring structures: STRUCTURE.md
+  - Ensembles over seeds: ENSEMBLES.md
   - The run folder: FORMAT.md
   - Validation: VALIDATION.md
   - Architecture: architecture.md
@@ -29,6 +31,7 @@ nav:
       - Runs and increments: api/run.md
       - Analyses: api/analysis.md
       - Structures: api/structure.md
+      - Ensembles: api/ensembles.md
       - Rendering and exports: api/render.md
       - Jupyter: api/notebook.md
       - The engine: api/engine.md

@@ -22,6 +22,8 @@ EPILOG = """examples:
   cdem-engine sweep study.toml --out runs/study --workers 2          # a parameter sweep on Dask
   cdem-engine sweep study.toml --out runs/study --scheduler tcp://head:8786 --threads-per-run 4
   cdem-engine sweep material.txt --preset biaxial-calibration --with-repose --out runs/cal
+  cdem-engine ensemble nf.txt --seeds 1-8 --out runs/nf-seeds --workers 2   # one set-up over 8 packings
+  cdem-engine ensemble nf.txt --seeds 1-8 --set wall_friction=0 --out runs/nf-wf0 --scheduler tcp://head:8786
 """
 
 
@@ -139,10 +141,7 @@ def declare_sweep(sp) -> None:
                    "unfinished ones.")
     p.add_argument("sweep", help="sweep file (.toml), or with --preset the material's runtime file")
     p.add_argument("--out", required=True, help="folder for the run folders and sweep.csv")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://head:8786)")
-    g.add_argument("--workers", type=int, help="local Dask workers (default: cores / threads-per-run)")
-    p.add_argument("--threads-per-run", type=int, default=1, help="numba threads of each run (default 1)")
+    _cluster_options(p)
     p.add_argument("--preset", choices=["biaxial-calibration"],
                        help="biaxial tests at 0, 5, 10, 15 and 20 MPa of the material in SWEEP")
     p.add_argument("--with-repose", action="store_true", help="with --preset: add a repose-collapse run")
@@ -151,19 +150,23 @@ def declare_sweep(sp) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-def cmd_sweep(args) -> int:
-    from cdem_engine.sweep import SWEEP_TABLE, biaxial_calibration_sweep, load_sweep, run_sweep
+def _cluster_options(p) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://head:8786)")
+    g.add_argument("--workers", type=int, help="local Dask workers (default: cores / threads-per-run)")
+    p.add_argument("--threads-per-run", type=int, default=1, help="numba threads of each run (default 1)")
 
+
+def _check_cluster(args) -> None:
     if args.threads_per_run < 1:
         raise CdemInputError(f"--threads-per-run {args.threads_per_run}: expected at least 1")
     if args.workers is not None and args.workers < 1:
         raise CdemInputError(f"--workers {args.workers}: expected at least 1")
-    if args.preset:
-        sweep = biaxial_calibration_sweep(args.sweep, args.with_repose, args.set)
-    else:
-        if args.with_repose or args.set:
-            raise CdemInputError("--with-repose and --set go with --preset; put fixed keys in the sweep's [set]")
-        sweep = load_sweep(args.sweep)
+
+
+def _finish_sweep(sweep, args) -> int:
+    from cdem_engine.sweep import SWEEP_TABLE, run_sweep
+
     table = run_sweep(sweep, args.out, args.scheduler, args.workers, args.threads_per_run,
                       progress=False if args.no_progress else None)
     counts = table["status"].value_counts().to_dict()
@@ -172,6 +175,43 @@ def cmd_sweep(args) -> int:
         print(f"failed: {row['name']}: {row['error']}", file=sys.stderr)
     print(os.path.abspath(os.path.join(args.out, SWEEP_TABLE)))
     return 0 if counts.get("failed", 0) == 0 else 1
+
+
+def cmd_sweep(args) -> int:
+    from cdem_engine.sweep import biaxial_calibration_sweep, load_sweep
+
+    _check_cluster(args)
+    if args.preset:
+        sweep = biaxial_calibration_sweep(args.sweep, args.with_repose, args.set)
+    else:
+        if args.with_repose or args.set:
+            raise CdemInputError("--with-repose and --set go with --preset; put fixed keys in the sweep's [set]")
+        sweep = load_sweep(args.sweep)
+    return _finish_sweep(sweep, args)
+
+
+@command
+def declare_ensemble(sp) -> None:
+    p = command.sub(sp, "ensemble", "run one set-up over packing seeds as Dask tasks",
+                   "Run the same set-up (a runtime file and --set overrides) once per packing seed, one Dask task "
+                   "each, into DIR/seed<N>/ (each written as 'cdem-engine run' would) and DIR/sweep.csv. Running it "
+                   "again skips finished runs and resumes unfinished ones. Then 'cdem-post ensemble DIR' measures "
+                   "every member's structures with their spread over the seeds. To vary other keys as well, use a "
+                   "sweep file whose [vary] holds seed (set-ups x seeds).")
+    p.add_argument("runtime", nargs="?", help="runtime file (default: the default scenario)")
+    p.add_argument("--seeds", required=True, help="packing seeds: 1-8, 1,3,5 or 1-4,10 (at least two)")
+    p.add_argument("--out", required=True, help="folder for the members' run folders and sweep.csv")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a runtime key")
+    _cluster_options(p)
+    command.progress_option(p)
+    p.set_defaults(func=cmd_ensemble)
+
+
+def cmd_ensemble(args) -> int:
+    from cdem_engine.sweep import parse_seeds, seed_sweep
+
+    _check_cluster(args)
+    return _finish_sweep(seed_sweep(args.runtime, parse_seeds(args.seeds), args.set), args)
 
 
 @command

@@ -257,6 +257,35 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
     return pd.read_csv(os.path.join(out_dir, SWEEP_TABLE), keep_default_na=False)
 
 
+def parse_seeds(spec: str) -> list[int]:
+    """Packing seeds from ``1-8``, ``1,3,5`` or ``1-4,10`` (each at least 0, none twice)."""
+    seeds: list[int] = []
+    for part in str(spec).split(","):
+        part = part.strip()
+        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
+            raise CdemInputError(f"--seeds {spec!r}: expected seeds such as 1-8, 1,3,5 or 1-4,10 (whole numbers "
+                                 "from 0, ranges low-high)")
+        low = int(m.group(1))
+        seeds += list(range(low, int(m.group(2) or low) + 1))
+    if len(set(seeds)) != len(seeds):
+        raise CdemInputError(f"--seeds {spec!r}: a seed is given twice")
+    if len(seeds) < 2:
+        raise CdemInputError(f"--seeds {spec!r}: an ensemble needs at least two seeds")
+    return seeds
+
+
+def seed_sweep(runtime: str | None, seeds: list[int], settings: list[str] | None = None) -> Sweep:
+    """The same set-up (a runtime file and ``--set`` overrides) over packing seeds: one run folder
+    ``seed<N>`` per seed, run like any sweep (:func:`run_sweep`)."""
+    from cdem_engine.runtime import read_runtime
+
+    settings = [s for s in (settings or []) if not s.replace(" ", "").startswith("seed=")]
+    read_runtime(runtime, settings)  # fail early on a bad runtime file or setting
+    variants = [Variant(f"seed{s}", {"seed": str(s)}, tuple(settings + [f"seed={s}"])) for s in seeds]
+    return Sweep(base=os.path.abspath(runtime) if runtime else None, variants=variants, varied_keys=["seed"])
+
+
 CALIBRATION_PRESSURES_PA = (0.0, 5e6, 10e6, 15e6, 20e6)
 
 

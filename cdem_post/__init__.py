@@ -16,10 +16,12 @@ from cdem_post.errors import CdemInputError, IdentityError
 from cdem_post.shared.version import __version__
 
 #: public name -> (module, attribute), imported on first use (``show``: an interactive viewer of runs,
-#: inline in Jupyter, :func:`cdem_post.notebook.show`)
+#: inline in Jupyter, :func:`cdem_post.notebook.show`; ``ensemble`` and ``compare_ensembles``: an ensemble over
+#: packing seeds measured, two compared, :mod:`cdem_post.ensembles`)
 _LAZY = {"open": ("cdem_post.run", "open_run"), "Run": ("cdem_post.run", "Run"),
          "Increment": ("cdem_post.run", "Increment"), "import_run": ("cdem_post.importer", "import_run"),
-         "show": ("cdem_post.notebook", "show")}
+         "show": ("cdem_post.notebook", "show"), "ensemble": ("cdem_post.ensembles", "ensemble"),
+         "compare_ensembles": ("cdem_post.ensembles", "compare_ensembles")}
 
 
 def _load(module: str, attr: str):
@@ -66,5 +68,5 @@ def _notebook_html(function: str):
 
 register_displays()
 
-__all__ = ["open", "from_arrays", "import_run", "show", "Run", "Increment", "CdemInputError", "IdentityError",
+__all__ = ["open", "from_arrays", "import_run", "show", "ensemble", "compare_ensembles", "Run", "Increment", "CdemInputError", "IdentityError",
            "__version__"]

@@ -17,24 +17,9 @@ from cdem_post.analysis.displacement import parse_increments
 from cdem_post.errors import CdemInputError
 from cdem_post.shared import defaults
 from cdem_post.shared.model import BIAXIAL, REPOSE, boundary_of
+from cdem_post.shared.runfolder import find_runs
 
 ANALYSES = (*defaults.TABLES, "report")  # a per-element table, or a report
-
-
-def find_runs(paths) -> list[str]:
-    """Run folders among ``paths`` (a run folder itself, or the run folders inside a folder)."""
-    from cdem_post.shared.runfolder import run_folders
-
-    out = []
-    for p in paths:
-        if not os.path.isdir(p):
-            raise CdemInputError("is not a folder", p)
-        runs = run_folders(p)
-        if not runs:
-            raise CdemInputError("holds no run folders (no increments, summary or runtime file in it or its "
-                                 "subfolders)", p)
-        out += runs
-    return out
 
 
 def analysis_task(run_path: str, analysis: str, index: int | None, reference="total") -> str:

@@ -34,6 +34,9 @@ EPILOG = """examples:
   cdem-post view RUN
   cdem-post serve runs/ --port 8050                 (then open http://127.0.0.1:8050/, over SSH: ssh -L 8050:...)
   cdem-post report RUN --out report/
+  cdem-post ensemble runs/nf-seeds              (faults and figures with their spread over seeds: runs/nf-seeds/ensemble/)
+  cdem-post report runs/nf-seeds/seed3 --out report/   (with where seed3 stands in runs/nf-seeds/ensemble/)
+  cdem-post compare-ensembles runs/nf-seeds runs/nf-wf0 --out wf0-vs-nf/ --expect zone_width_m=less
 """
 
 def add_reader_options(p: argparse.ArgumentParser) -> None:
@@ -564,10 +567,13 @@ def cmd_view(args) -> int:
 def declare_report(sp) -> None:
     p = command.sub(sp, "report", "figures of a run and an index page", "Write the figures a user wants from a run "
             "(final geometry, total gamma_max, uplift/subsidence, displacement vectors, sigma_1 when there is "
-            "stress, an animation) and index.html showing them.")
+            "stress, an animation), the structures, and index.html showing them; for a member of an ensemble "
+            "(cdem-post ensemble), where it stands in the ensemble's spread.")
     p.add_argument("path", help="run folder or store")
     p.add_argument("--out", required=True, help="folder to write (created)")
     p.add_argument("--no-animation", action="store_true")
+    p.add_argument("--ensemble", help="a written ensemble (cdem-post ensemble's --out) that holds this run "
+                   "(default: the run's parent folder's ensemble/, when there is one)")
     add_reader_options(p)
     p.set_defaults(func=cmd_report)
 
@@ -577,7 +583,7 @@ def cmd_report(args) -> int:
     from cdem_post.report import make_report
 
     run = open_from_args(args)
-    for p in make_report(run, args.out, animation=not args.no_animation):
+    for p in make_report(run, args.out, animation=not args.no_animation, ensemble=args.ensemble):
         print(p)
     return 0
 
@@ -631,6 +637,85 @@ def cmd_calibrate(args) -> int:
     if res["repose_angle_deg"] is not None:
         print(f"repose angle = {res['repose_angle_deg']:.2f} ± {res['repose_angle_err_deg']:.2f} degrees")
     print(res["index"])
+    return 0
+
+
+def _dask_options(p) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", help="address of a running Dask scheduler")
+    g.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
+
+
+@command
+def declare_ensemble(sp) -> None:
+    p = command.sub(sp, "ensemble", "structures with their spread over an ensemble of packing seeds",
+            "Measure the structures of every member of an ensemble (a folder of run folders of one set-up over "
+            "seeds: cdem-engine ensemble; or of several set-ups x seeds, grouped by their runtime files) as Dask "
+            "tasks; match faults across members at each increment; write per-measure statistics (N, mean, sd, "
+            "min, max, 95 %% bootstrap interval), per-fault frequencies and statistics, pictures of every "
+            "member's faults over the fraction of members that localise there, and a page (docs/ENSEMBLES.md).")
+    p.add_argument("path", help="folder of the members' run folders")
+    p.add_argument("--increment", default="last", choices=["last", "all"],
+                   help="the members' last increment (default), or every increment (figures against displacement)")
+    p.add_argument("--out", help="folder for the tables, pictures and index.html (default PATH/ensemble)")
+    p.add_argument("--lag", type=int, default=DEFAULT_LAG, help="increments back for the incremental strain")
+    _dask_options(p)
+    command.progress_option(p)
+    p.set_defaults(func=cmd_ensemble)
+
+
+def cmd_ensemble(args) -> int:
+    from cdem_post.ensembles import ensemble
+
+    if args.workers is not None and args.workers < 1:
+        raise CdemInputError(f"--workers {args.workers}: expected at least 1")
+    out = args.out or os.path.join(args.path, "ensemble")
+    res = ensemble(args.path, args.increment, out, args.lag, args.scheduler, args.workers,
+                   progress=False if args.no_progress else None)
+    for setup in res.members["setup"].unique():
+        s = res.summary[res.summary["setup"] == setup]
+        s = s[s["number"] == s["number"].max()]
+        print(f"{setup}: {int((res.members['setup'] == setup).sum())} members, increment {int(s['number'].max())}, "
+              f"boundary displacement {s['displacement_m'].iloc[0]:.0f} m", file=sys.stderr)
+        for _, r in s[s["n"] > 0].iterrows():
+            print(f"  {r['measure']:<24} N {int(r['n'])}  mean {r['mean']:10.4g}  sd {r['sd']:9.3g}  "
+                  f"95% [{r['ci_low']:.4g}, {r['ci_high']:.4g}]  range {r['min']:.4g} to {r['max']:.4g}",
+                  file=sys.stderr)
+    for path in res.outputs:
+        print(path)
+    return 0
+
+
+@command
+def declare_compare_ensembles(sp) -> None:
+    p = command.sub(sp, "compare-ensembles", "each structural measure's difference between two ensembles",
+            "Each measure's difference B - A of the members' means at the largest boundary displacement both "
+            "reach, with a 95 %% bootstrap interval and a permutation test's p-value; 'differs' where the "
+            "interval excludes zero and p <= 0.05. A and B are outputs of 'cdem-post ensemble' or folders of "
+            "one set-up's seeds (analysed at their last increment).")
+    p.add_argument("a", help="ensemble A (the reference)")
+    p.add_argument("b", help="ensemble B")
+    p.add_argument("--out", required=True, help="folder for comparison.csv, comparison.png and index.html")
+    p.add_argument("--expect", action="append", default=[], metavar="MEASURE=less|greater",
+                   help="a stated direction (B less or greater than A): that measure is tested one-sided, e.g. "
+                        "--expect normal_dip_deg=greater for 'sedimentation gives steeper faults' (repeatable)")
+    p.set_defaults(func=cmd_compare_ensembles)
+
+
+def cmd_compare_ensembles(args) -> int:
+    from cdem_post.ensembles import compare_ensembles, parse_expectations
+
+    table = compare_ensembles(args.a, args.b, args.out, expect=parse_expectations(args.expect))
+    shown = table[(table["n_a"] > 0) & (table["n_b"] > 0)]
+    print(f"B - A at boundary displacements {shown['displacement_a_m'].iloc[0]:.0f} m (A) and "
+          f"{shown['displacement_b_m'].iloc[0]:.0f} m (B)" if len(shown) else "no measure in both", file=sys.stderr)
+    for _, r in shown.iterrows():
+        print(f"  {r['measure']:<24} A {r['mean_a']:10.4g} (N {r['n_a']})  B {r['mean_b']:10.4g} (N {r['n_b']})  "
+              f"B-A {r['difference']:+10.4g}  95% [{r['ci_low']:+.4g}, {r['ci_high']:+.4g}]  p {r['p_value']:.3g}"
+              f"{'' if r['alternative'] == 'two-sided' else ' (' + r['alternative'] + ')'}{'  differs' if r['differs'] else ''}",
+              file=sys.stderr)
+    for name in ("comparison.csv", "comparison.png", "index.html"):
+        print(os.path.abspath(os.path.join(args.out, name)))
     return 0
 
 

@@ -71,8 +71,59 @@ value (its fits turn inside out) and the jump is the fault's slip</figcaption></
 <a href='structure/horizons.csv'>horizons</a> (docs/STRUCTURE.md explains them).</p>"""
 
 
-def make_report(run: Run, out_dir, animation: bool = True, progress: bool | None = None) -> list[str]:
-    """Write the report's figures and ``index.html`` into ``out_dir``; returns the paths (index last)."""
+def _ensemble_section(run: Run, folder: str, out_dir: str, paths: list[str]) -> str:
+    """The report's ensemble section: this run's measures beside its ensemble's spread (the ensemble
+    written by ``cdem-post ensemble``), its faults with how many members share them, the ensemble's
+    picture. Its table and picture are appended to ``paths``."""
+    import shutil
+
+    from cdem_post.ensembles import member_standing
+    from cdem_post.shared.files import write_csv
+
+    st = member_standing(folder, run.path)
+    paths.append(write_csv(st.measures, os.path.join(out_dir, "ensemble_standing.csv")))
+    figure = ""
+    if st.picture:
+        shutil.copyfile(st.picture, os.path.join(out_dir, "ensemble.png"))
+        paths.append(os.path.abspath(os.path.join(out_dir, "ensemble.png")))
+        figure = ("<figure><img src='ensemble.png' alt='ensemble'><figcaption>Every member's fault traces over the "
+                  "fraction of members whose γmax localises there, with the horizons' envelopes</figcaption></figure>")
+
+    def fmt(v):
+        return "–" if not np.isfinite(v) else f"{v:,.0f}" if abs(v) >= 100 else f"{v:.2f}"
+
+    rows = "".join(
+        f"<tr><td>{html.escape(r.measure)}</td><td>{fmt(r.value)}</td><td>{int(r.n)}</td><td>{fmt(r.mean)} ± "
+        f"{fmt(r.sd)}</td><td>[{fmt(r.ci_low)}, {fmt(r.ci_high)}]</td><td>{fmt(r.min)} – {fmt(r.max)}</td>"
+        f"<td>{fmt(r.z)}</td></tr>" for r in st.measures.itertuples() if r.n > 0)
+    faults = "<p>This run has no fault there.</p>"
+    if len(st.faults):
+        faults = "<table><tr><th>fault</th><th>ensemble fault</th><th>in members</th><th>kind</th><th>top x (m)</th>" \
+                 "<th>dip</th><th>throw (m)</th></tr>" + "".join(
+                     f"<tr><td>F{int(r.fault)}</td><td>E{int(r.ensemble_fault)}</td><td>{int(r.members)} of "
+                     f"{st.members} ({r.frequency:.0%})</td><td>{html.escape(str(r.sense))}, to "
+                     f"{html.escape(str(r.dips_towards))}</td><td>{fmt(r.x_top_m)}</td><td>{fmt(r.dip_deg)}°</td>"
+                     f"<td>{fmt(r.throw_m)}</td></tr>" for r in st.faults.itertuples()) + "</table>"
+    return f"""<h2>Ensemble</h2>
+<p>This run is one of {st.members} members of the ensemble in {html.escape(st.folder)} (set-up
+{html.escape(st.setup)}): its measures at increment {st.number} (boundary displacement {fmt(st.displacement_m)} m),
+beside the members' mean ± sd, the 95 % bootstrap interval of the mean, the range, and z = (this run − mean) / sd
+(docs/ENSEMBLES.md).</p>
+{figure}
+<table><tr><th>measure</th><th>this run</th><th>N</th><th>mean ± sd</th><th>95 % interval</th><th>range</th>
+<th>z</th></tr>{rows}</table>
+<h3>This run's faults in the ensemble</h3>{faults}
+<p>Table: <a href='ensemble_standing.csv'>ensemble_standing.csv</a></p>"""
+
+
+def make_report(run: Run, out_dir, animation: bool = True, progress: bool | None = None,
+                ensemble: str | None = None) -> list[str]:
+    """Write the report's figures and ``index.html`` into ``out_dir``; returns the paths (index last).
+
+    ``ensemble``: a written ensemble (``cdem-post ensemble``'s output) that holds this run; by default
+    the run's parent folder's ``ensemble/`` when it holds the run. Its section shows where this run
+    stands in the ensemble's spread."""
+    from cdem_post.ensembles import find_ensemble_output
     from cdem_post.summary import run_facts
 
     if len(run) < 2:
@@ -88,6 +139,9 @@ def make_report(run: Run, out_dir, animation: bool = True, progress: bool | None
         paths.append(os.path.abspath(path))
         items.append((name, title))
     structure_html = _structure_section(run, out_dir, paths)
+    folder = ensemble if ensemble is not None else find_ensemble_output(run.path)
+    if folder is not None:
+        structure_html += _ensemble_section(run, os.fspath(folder), out_dir, paths)
     if animation:
         name = "animation.gif"
         animate(run, os.path.join(out_dir, name), odd_only=len(run) > 40, quality=4, fps=4, progress=progress)

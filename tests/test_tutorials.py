@@ -49,8 +49,19 @@ def _check_04(out: str) -> None:
     assert int(n) >= 1 and sense == "normal" and towards == "+x" and 50 <= int(dip) <= 75  # the sample's 60° fault
 
 
+def _check_05(out: str) -> None:
+    mean, sd, n = re.search(rf"normal-fault dip {NUMBER} ± {NUMBER}° \(95 % interval .*\) over (\d+) members", out).groups()
+    assert int(n) == 6 and 55 <= _value(mean) <= 63 and 0.5 <= _value(sd) <= 5  # dips drawn about 60°
+    shift, low, high = map(_value, re.search(rf"B - A: dip \+{NUMBER}° \[\+?{NUMBER}, \+?{NUMBER}\], p = [\d.]+: differs",
+                                            out).groups())
+    assert 3 <= shift <= 10 and low < 6.0 < high  # B was made 6° steeper
+    assert re.search(r"C - A: dip .*: does not differ", out)
+    assert "3 v 3: two-sided p = 0.10, one-sided p = 0.05" in out
+
+
 CHECKS = {"01-read-a-cdem2d-run": _check_01, "02-calibrate-a-material": _check_02,
-          "03-watch-a-running-model": _check_03, "04-measure-the-structures": _check_04}
+          "03-watch-a-running-model": _check_03, "04-measure-the-structures": _check_04,
+          "05-how-robust-is-my-fault": _check_05}
 
 
 def _printed(nb) -> str:
@@ -72,5 +83,5 @@ def test_tutorial_runs(path):
     CHECKS[path.stem](_printed(nb))
 
 
-def test_there_are_the_four_tutorials():
+def test_there_are_the_five_tutorials():
     assert [p.stem for p in NOTEBOOKS] == list(CHECKS)

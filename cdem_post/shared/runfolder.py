@@ -16,6 +16,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from cdem_post.errors import CdemInputError
 from cdem_post.shared.files import atomic_write
 
 #: the increments: ``modelresults<N>.txt`` (N the display increment); the glob that finds them
@@ -179,3 +180,17 @@ def remove_markers(folder: str | os.PathLike, *names: str) -> None:
         path = os.path.join(folder, name)
         if os.path.exists(path):
             os.unlink(path)
+
+
+def find_runs(paths) -> list[str]:
+    """Run folders among ``paths`` (a run folder itself, or the run folders inside a folder)."""
+    out = []
+    for p in paths:
+        if not os.path.isdir(p):
+            raise CdemInputError("is not a folder", p)
+        runs = run_folders(p)
+        if not runs:
+            raise CdemInputError("holds no run folders (no increments, summary or runtime file in it or its "
+                                 "subfolders)", p)
+        out += runs
+    return out

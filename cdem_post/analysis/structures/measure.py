@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -15,7 +15,7 @@ from cdem_post.analysis.structures import faults as fl
 from cdem_post.analysis.structures.horizons import horizon_lines, marker_levels, trace_cut
 from cdem_post.analysis.structures.image import element_grid, localisation
 from cdem_post.analysis.structures.regimes import figures, fold_measures
-from cdem_post.analysis.structures.rules import MeasuredFault, Snapshot, StructureRules
+from cdem_post.analysis.structures.rules import Localised, MeasuredFault, Snapshot, StructureRules
 from cdem_post.analysis.structures.throw import cut_width, cutoffs, fault_throw, spread
 from cdem_post.analysis.structures.tracking import track
 from cdem_post.errors import CdemInputError
@@ -54,6 +54,9 @@ class Structure:
         One row per increment: regime, fault counts, surface slope, wedge, graben and fold figures.
     notes : list of str
         What could not be measured and why (e.g. no layer numbers, so no horizons).
+    localised : dict
+        Increment → :class:`~cdem_post.analysis.structures.rules.Localised`: where the total
+        localisation field is localised (the zones the faults are found in).
     """
 
     faults: pd.DataFrame
@@ -64,13 +67,15 @@ class Structure:
     folds: pd.DataFrame
     structure: pd.DataFrame
     notes: list[str]
+    localised: dict = field(default_factory=dict)
 
     def at(self, increment: int) -> "Structure":
         """The tables of one increment (0-based index) only."""
         pick = lambda df: df[df["increment"] == increment].reset_index(drop=True)  # noqa: E731
         history = self.fault_history[self.fault_history["fault"].isin(pick(self.faults)["fault"])]
         return Structure(pick(self.faults), history.reset_index(drop=True), pick(self.offsets), pick(self.horizons),
-                         pick(self.surface), pick(self.folds), pick(self.structure), list(self.notes))
+                         pick(self.surface), pick(self.folds), pick(self.structure), list(self.notes),
+                         {k: v for k, v in self.localised.items() if k == increment})
 
 
 def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: StructureRules, r: float,
@@ -138,7 +143,8 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
         f.row["found_in"] = f.found_in
     folds = fold_measures(pieces, r, rules)
     summary = figures(run, i, k_total, found, pieces, surface, folds, r, rules, free, ux)
-    return Snapshot(i, found, offsets, pieces, surface, folds, summary)
+    localised = Localised(solid & (np.nan_to_num(fields["gamma_total"]) >= level), grid.x0_m, grid.y0_m, grid.pixel_m)
+    return Snapshot(i, found, offsets, pieces, surface, folds, summary, localised)
 
 
 def structure(run: Run, increment="last", lag: int = DEFAULT_LAG, rules: StructureRules | None = None,
@@ -238,7 +244,7 @@ def _tables(run, snapshots, ids_per, history, notes) -> Structure:
                                              "steepest_limb_dip_deg", "x_steepest_limb_m"])
     surface = pd.concat(surface_rows, ignore_index=True) if surface_rows else pd.DataFrame(columns=["increment", "x_m", "y_m"])
     return Structure(faults.reset_index(drop=True), hist, offsets, horizons, surface, folds, pd.DataFrame(summary_rows),
-                     notes)
+                     notes, {snap.index: snap.localised for snap in snapshots if snap.localised is not None})
 
 
 def summary_table(result: Structure) -> str:

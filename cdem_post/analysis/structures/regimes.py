@@ -70,7 +70,8 @@ def figures(run, i, k_total, found, pieces, surface, folds, r, rules, free, ux) 
     hinterland = "-x" if transport > 0 else "+x"
     ramps = [f for f in rows if f["sense"] == "reverse" and f["dip_deg"] > rules.flat_dip_deg]
     thrusts = [f for f in ramps if f["dips_towards"] == hinterland]  # forethrusts; the others are backthrusts
-    out.update(thrusts=len(thrusts), backthrusts=len(ramps) - len(thrusts), thrust_spacing_m=np.nan, front_x_m=np.nan,
+    out.update(hinterland=hinterland, thrusts=len(thrusts), backthrusts=len(ramps) - len(thrusts),
+               thrust_spacing_m=np.nan, front_x_m=np.nan,
                wedge_surface_slope_deg=np.nan, base_dip_deg=np.nan, taper_deg=np.nan)
     if regime == "contraction" and ramps:
         tops = np.sort([f["x_top_m"] for f in thrusts])

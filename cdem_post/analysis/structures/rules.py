@@ -78,3 +78,24 @@ class Snapshot:
     surface: np.ndarray  # (m, 2)
     folds: list[dict]
     summary: dict
+    localised: "Localised | None" = None
+
+
+@dataclass(frozen=True)
+class Localised:
+    """Where the total localisation field stands above its localised level (rule 2): a boolean image
+    whose pixel (0, 0) has its lower-left corner at (x0_m, y0_m), rows going up in y."""
+
+    mask: np.ndarray
+    x0_m: float
+    y0_m: float
+    pixel_m: float
+
+    def at(self, x, y) -> np.ndarray:
+        """True where the points (m) fall on a localised pixel."""
+        j = np.floor((np.asarray(x) - self.x0_m) / self.pixel_m).astype(int)
+        i = np.floor((np.asarray(y) - self.y0_m) / self.pixel_m).astype(int)
+        ok = (i >= 0) & (i < self.mask.shape[0]) & (j >= 0) & (j < self.mask.shape[1])
+        out = np.zeros(np.shape(j), bool)
+        out[ok] = self.mask[i[ok], j[ok]]
+        return out
