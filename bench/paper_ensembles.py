@@ -226,7 +226,7 @@ def main(argv=None) -> int:
     if args.figures:
         os.makedirs(args.figures, exist_ok=True)
         for name in names:
-            shutil.copyfile(os.path.join(args.out, name, "ensemble", "ensemble_ensemble.png"),
+            shutil.copyfile(os.path.join(args.out, name, "ensemble", "ensemble.png"),
                             os.path.join(args.figures, f"{name}.png"))
             cmp = os.path.join(args.out, f"{name}-vs-fig7a", "comparison.png")
             if os.path.isfile(cmp):

@@ -14,9 +14,10 @@ the seed) and writes to OUT:
 - ``member_faults.csv``: every member's faults with the ensemble fault they belong to;
 - ``faults.csv``: per set-up, increment and ensemble fault: in how many members it appears, its
   frequency, and the statistics of its top, dip, throw and heave;
-- ``ensemble_<setup>.png``: every member's fault traces over the fraction of members whose γmax
-  localises there, with the horizons' envelopes (the last increment); with ``--increment all``
-  ``measures_<setup>.png``: the main measures against displacement, mean and range;
+- ``ensemble.png`` (``ensemble_<setup>.png`` for each of several set-ups): every member's fault
+  traces over the fraction of members whose γmax localises there, with the horizons' envelopes (the
+  last increment); with ``--increment all`` ``measures.png`` (``measures_<setup>.png``): the main
+  measures against displacement, mean and range;
 - ``index.html``: the ensemble report (the tables and pictures).
 
 ``cdem-post compare-ensembles A B --out OUT`` (:func:`compare_ensembles`) writes ``comparison.csv``,
@@ -232,10 +233,11 @@ def _tables(members: pd.DataFrame, results: list[MemberResult]) -> EnsembleResul
     return EnsembleResult(members, measures.reset_index(drop=True), summary, mf, fs, results)
 
 
-def _safe(name: str) -> str:
+def _picture(kind: str, setup: str) -> str:
+    """``ensemble.png`` for the one set-up of an ensemble, ``ensemble_<setup>.png`` for one of several."""
     import re
 
-    return re.sub(r"[^A-Za-z0-9._+-]", "_", name)[:80]
+    return f"{kind}.png" if setup == "ensemble" else f"{kind}_{re.sub(r'[^A-Za-z0-9._+-]', '_', setup)[:80]}.png"
 
 
 def write_ensemble(res: EnsembleResult, out) -> list[str]:
@@ -256,11 +258,11 @@ def write_ensemble(res: EnsembleResult, out) -> list[str]:
         last = int(nums[-1])
         mf = res.member_faults
         ids = mf[(mf["setup"] == setup) & (mf["number"] == last)] if len(mf) else mf
-        pic = os.path.join(out, f"ensemble_{_safe(setup)}.png")
+        pic = os.path.join(out, _picture("ensemble", setup))
         draw_ensemble(group, last, ids, pic, title=f"{setup}: {len(group)} members, increment {last}")
         pictures[setup] = [pic]
         if len(nums) > 1:
-            mp = os.path.join(out, f"measures_{_safe(setup)}.png")
+            mp = os.path.join(out, _picture("measures", setup))
             draw_measures(res.summary[res.summary["setup"] == setup], MAIN_MEASURES, mp, title=setup)
             pictures[setup].append(mp)
         paths += pictures[setup]
@@ -407,7 +409,7 @@ def member_standing(folder, run_path) -> Standing:
         fs = fs[(fs["setup"] == setup) & (fs["number"] == number)][["ensemble_fault", "members", "frequency"]]
         faults = mf[["fault", "ensemble_fault", "sense", "dips_towards", "x_top_m", "dip_deg", "throw_m"]].merge(
             fs, on="ensemble_fault", how="left")
-    picture = os.path.join(folder, f"ensemble_{_safe(setup)}.png")
+    picture = os.path.join(folder, _picture("ensemble", setup))
     return Standing(folder, setup, len(members[members["setup"] == setup]), number,
                     float(value["displacement_m"]), pd.DataFrame(rows), faults,
                     picture if os.path.isfile(picture) else None)

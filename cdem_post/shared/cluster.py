@@ -7,6 +7,7 @@ connects to an existing cluster instead. Needs ``dask[distributed]`` (the ``swee
 
 from __future__ import annotations
 
+import logging
 import os
 
 
@@ -17,6 +18,7 @@ def make_client(scheduler: str | None, workers: int | None, threads_per_run: int
         return Client(scheduler)
     n = workers or max(1, (os.cpu_count() or 1) // max(threads_per_run, 1))
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                           silence_logs=logging.ERROR,  # not a worker's "still alive after 4 s, killing" at close
                            env={"NUMBA_NUM_THREADS": str(max(threads_per_run, 1)), "OMP_NUM_THREADS": "1"})
     return Client(cluster)
 

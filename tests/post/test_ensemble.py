@@ -154,7 +154,7 @@ def test_the_ensemble_writes_its_tables_pictures_and_page(analysed, tmp_path):
     res = analysed["a"]
     names = {os.path.basename(p) for p in res.outputs}
     assert {"members.csv", "measures.csv", "summary.csv", "faults.csv", "member_faults.csv", "index.html",
-            "ensemble_ensemble.png", "measures_ensemble.png"} <= names
+            "ensemble.png", "measures.png"} <= names
     folder = os.path.dirname(res.outputs[0])
     on_disk = pd.read_csv(os.path.join(folder, "summary.csv"))
     assert len(on_disk) == len(res.summary)
@@ -163,7 +163,7 @@ def test_the_ensemble_writes_its_tables_pictures_and_page(analysed, tmp_path):
     # the picture: the members' localised zone, coloured where all five localise, along the fault
     import imageio.v3 as iio
 
-    img = iio.imread(os.path.join(folder, "ensemble_ensemble.png"))[..., :3].astype(int)
+    img = iio.imread(os.path.join(folder, "ensemble.png"))[..., :3].astype(int)
     dark_red = (img[..., 0] > 100) & (img[..., 0] < 160) & (img[..., 1] < 30) & (img[..., 2] < 50)
     assert dark_red.sum() > 2000
 
