@@ -79,13 +79,23 @@ STATEMENTS = (
 QUICK = ["width=3", "height=1.5", "unit_scaling=100", "total_time=45", "equilibration_time=15", "display_interval=2"]
 
 
+def cdem_engine_command() -> str:
+    """The ``cdem-engine`` of this interpreter's environment (beside it in ``.venv/bin``), so that
+    ``.venv/bin/python bench/paper_ensembles.py`` works without an activated environment."""
+    beside = os.path.join(os.path.dirname(sys.executable), "cdem-engine")
+    found = beside if os.access(beside, os.X_OK) else shutil.which("cdem-engine")
+    if not found:
+        sys.exit("cdem-engine is not installed in this environment: pip install -e . first")
+    return found
+
+
 def runtime_file(folder: str, name: str) -> str:
     """The set-up's base runtime file (``cdem-engine init --scenario``): Fig. 7A's normal fault, or the
     fold-and-thrust belt."""
     scenario = "fold-thrust-belt" if name == "fig12a" else "normal-fault"
     path = os.path.join(folder, f"{scenario}.txt")
     if not os.path.isfile(path):
-        text = subprocess.run(["cdem-engine", "init", "--scenario", scenario], capture_output=True, text=True,
+        text = subprocess.run([cdem_engine_command(), "init", "--scenario", scenario], capture_output=True, text=True,
                               check=True).stdout
         with open(path, "w") as fh:
             fh.write(text)
@@ -95,7 +105,7 @@ def runtime_file(folder: str, name: str) -> str:
 def run_ensemble(out: str, name: str, seeds: str, extra: list[str], workers: int, scheduler: str | None) -> float:
     """``cdem-engine ensemble`` of one set-up, as a user starts it; returns its wall time (s)."""
     sets = SETUPS[name][1] or []
-    cmd = ["cdem-engine", "ensemble", runtime_file(out, name), "--seeds", seeds, "--out", os.path.join(out, name),
+    cmd = [cdem_engine_command(), "ensemble", runtime_file(out, name), "--seeds", seeds, "--out", os.path.join(out, name),
            "--no-progress", *sum((["--set", s] for s in [*sets, *extra]), [])]
     cmd += ["--scheduler", scheduler] if scheduler else ["--workers", str(workers)]
     t0 = time.perf_counter()

@@ -233,6 +233,13 @@ def _tables(members: pd.DataFrame, results: list[MemberResult]) -> EnsembleResul
     return EnsembleResult(members, measures.reset_index(drop=True), summary, mf, fs, results)
 
 
+def _label(path) -> str:
+    """An ensemble's name on a picture: its folder's, or its parent's for ``DIR/ensemble``."""
+    folder = os.path.abspath(path)
+    name = os.path.basename(folder)
+    return os.path.basename(os.path.dirname(folder)) if name == "ensemble" else name
+
+
 def _picture(kind: str, setup: str) -> str:
     """``ensemble.png`` for the one set-up of an ensemble, ``ensemble_<setup>.png`` for one of several."""
     import re
@@ -478,7 +485,7 @@ def compare_ensembles(a, b, out=None, seed: int = 0, progress: bool | None = Non
         out = os.fspath(out)
         os.makedirs(out, exist_ok=True)
         write_csv(table, os.path.join(out, "comparison.csv"))
-        label_a, label_b = os.path.basename(os.path.abspath(a)), os.path.basename(os.path.abspath(b))
+        label_a, label_b = _label(a), _label(b)
         draw_comparison(table, os.path.join(out, "comparison.png"), f"{label_b} − {label_a}")
         rows_html = "".join(
             f"<tr><td>{html.escape(r['measure'])}</td><td>{r['n_a']}</td><td>{_fmt(r['mean_a'])}</td><td>{r['n_b']}</td>"

@@ -23,6 +23,9 @@ def _run_quick(name: str, folder: Path) -> subprocess.CompletedProcess:
     folder.mkdir()
     env = dict(os.environ, CDEM_CACHE_DIR=os.environ.get("CDEM_CACHE_DIR", str(folder / "cache")), MPLBACKEND="Agg")
     env.pop("NUMBA_NUM_THREADS", None)
+    # as `.venv/bin/python bench/X.py` runs in a plain shell: the environment's scripts are not on PATH
+    here = os.path.abspath(os.path.dirname(sys.executable))
+    env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep) if p and os.path.abspath(p) != here)
     return subprocess.run([sys.executable, str(BENCH / name), "--quick"], cwd=folder, env=env,
                           capture_output=True, text=True, timeout=240)
 

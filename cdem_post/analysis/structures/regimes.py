@@ -92,10 +92,11 @@ def figures(run, i, k_total, found, pieces, surface, folds, r, rules, free, ux) 
              and a.row["x_top_m"] < b.row["x_top_m"]]
     if pairs:
         a, b = max(pairs, key=lambda p: p[0].row["throw_m"] + p[1].row["throw_m"])
-        out["graben_width_m"] = float(b.row["x_top_m"] - a.row["x_top_m"])
         depth = _graben_depth(a, b, pieces)
-        if depth is not None:
-            out["graben_floor_y_m"], out["graben_depth_m"] = depth
+        if depth is None or depth[1] > 0:  # a block between the faults that stands as high as its rims is no graben
+            out["graben_width_m"] = float(b.row["x_top_m"] - a.row["x_top_m"])
+            if depth is not None:
+                out["graben_floor_y_m"], out["graben_depth_m"] = depth
     # the fold of the top pre-growth horizon (or the highest there is)
     out.update(horizon=np.nan, limb_dip_deg=np.nan, structural_relief_m=np.nan)
     if folds:
