@@ -123,14 +123,10 @@ def run_seconds(out: str, name: str) -> list[float]:
     return [float(t) for t in table["wall_time_s"] if np.isfinite(t)]
 
 
-def _fmt(v: float) -> str:
-    if not np.isfinite(v):
-        return "–"
-    return f"{v:,.0f}" if abs(v) >= 100 else f"{v:.1f}" if abs(v) >= 10 else f"{v:.2f}"
-
-
 def _interval(mean: float, low: float, high: float) -> str:
-    return f"{_fmt(mean)} [{_fmt(low)}, {_fmt(high)}]"
+    from cdem_post.ensembles import format_value
+
+    return f"{format_value(mean)} [{format_value(low)}, {format_value(high)}]"
 
 
 def verdicts(out: str, names: list[str], seed: int = 0) -> list[dict]:
@@ -138,8 +134,11 @@ def verdicts(out: str, names: list[str], seed: int = 0) -> list[dict]:
     difference with its interval and the one-sided p, and whether the ensembles agree with the paper."""
     import pandas as pd
 
-    from cdem_post.analysis.ensemble import summarise
     from cdem_post.ensembles import compare_ensembles
+
+    def last_summary(name: str, measure: str) -> pd.Series:  # the measure's summary at the set-up's last increment
+        summary = pd.read_csv(os.path.join(out, name, "ensemble", "summary.csv"))
+        return summary[summary["number"] == summary["number"].max()].set_index("measure").loc[measure]
 
     rows = []
     for name, statement, measure, direction in STATEMENTS:
@@ -147,8 +146,7 @@ def verdicts(out: str, names: list[str], seed: int = 0) -> list[dict]:
             continue
         row = {"setup": name, "statement": statement, "measure": measure}
         if isinstance(direction, tuple):  # a range of the set-up's own mean
-            summary = pd.read_csv(os.path.join(out, name, "ensemble", "summary.csv"))
-            last = summary[summary["number"] == summary["number"].max()].set_index("measure").loc[measure]
+            last = last_summary(name, measure)
             low, high = direction
             row.update(expected=f"{low:g} to {high:g}" if name != "fig12a" else "> 0", n_b=int(last["n"]),
                        mean_b=float(last["mean"]), ci_low_b=float(last["ci_low"]), ci_high_b=float(last["ci_high"]))
@@ -160,13 +158,10 @@ def verdicts(out: str, names: list[str], seed: int = 0) -> list[dict]:
             table = compare_ensembles(os.path.join(out, "fig7a", "ensemble"), os.path.join(out, name, "ensemble"),
                                       os.path.join(out, f"{name}-vs-fig7a"), seed, expect={measure: direction})
             r = table.set_index("measure").loc[measure]
-            a = pd.read_csv(os.path.join(out, "fig7a", "ensemble", "measures.csv"))
-            b = pd.read_csv(os.path.join(out, name, "ensemble", "measures.csv"))
-            sa = summarise(a.loc[a["number"] == a["number"].max(), measure], seed)
-            sb = summarise(b.loc[b["number"] == b["number"].max(), measure], seed)
+            sa, sb = last_summary("fig7a", measure), last_summary(name, measure)
             row.update(expected=f"{direction} than 7A", n_a=int(r["n_a"]), mean_a=float(r["mean_a"]),
-                       ci_low_a=sa["ci_low"], ci_high_a=sa["ci_high"], n_b=int(r["n_b"]), mean_b=float(r["mean_b"]),
-                       ci_low_b=sb["ci_low"], ci_high_b=sb["ci_high"], difference=float(r["difference"]),
+                       ci_low_a=float(sa["ci_low"]), ci_high_a=float(sa["ci_high"]), n_b=int(r["n_b"]), mean_b=float(r["mean_b"]),
+                       ci_low_b=float(sb["ci_low"]), ci_high_b=float(sb["ci_high"]), difference=float(r["difference"]),
                        ci_low=float(r["ci_low"]), ci_high=float(r["ci_high"]), p_value=float(r["p_value"]),
                        displacement_m=float(r["displacement_b_m"]), agrees=bool(r["differs"]))
         rows.append(row)
@@ -174,13 +169,15 @@ def verdicts(out: str, names: list[str], seed: int = 0) -> list[dict]:
 
 
 def markdown(rows: list[dict]) -> str:
+    from cdem_post.ensembles import format_value
+
     lines = ["| set-up | the paper says | measure | Fig. 7A: mean [95 % interval] (N) | set-up: mean [95 % interval] "
              "(N) | difference [95 % interval] | p (one-sided) | agrees |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         a = f"{_interval(r['mean_a'], r['ci_low_a'], r['ci_high_a'])} ({r['n_a']})" if "mean_a" in r else "–"
         b = f"{_interval(r['mean_b'], r['ci_low_b'], r['ci_high_b'])} ({r['n_b']})"
         d = _interval(r["difference"], r["ci_low"], r["ci_high"]) if "difference" in r else f"expected {r['expected']}"
-        p = _fmt(r["p_value"]) if "p_value" in r else "–"
+        p = format_value(r["p_value"]) if "p_value" in r else "–"
         lines.append(f"| {r['setup']} | {r['statement']} | `{r['measure']}` | {a} | {b} | {d} | {p} | "
                      f"{'yes' if r['agrees'] else 'no'} |")
     return "\n".join(lines)

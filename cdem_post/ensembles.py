@@ -252,7 +252,7 @@ def write_ensemble(res: EnsembleResult, out) -> list[str]:
     from cdem_post.render.ensemble import draw_ensemble, draw_measures
     from cdem_post.shared.files import write_csv
 
-    out = os.fspath(out)
+    out = os.path.abspath(out)  # every path it returns (and the CLI prints) absolute, as write_csv's are
     os.makedirs(out, exist_ok=True)
     paths = [write_csv(df, os.path.join(out, name)) for df, name in
              zip((res.members, res.measures, res.summary, res.member_faults, res.faults), ENSEMBLE_TABLES)]
@@ -277,7 +277,8 @@ def write_ensemble(res: EnsembleResult, out) -> list[str]:
     return paths
 
 
-def _fmt(v, unit="") -> str:
+def format_value(v, unit="") -> str:
+    """A figure as the ensemble pages and tables print it: 1,234 / 12.3 / 1.23, '–' for none."""
     if not np.isfinite(v):
         return "–"
     a = abs(v)
@@ -290,9 +291,9 @@ def _summary_html(summary: pd.DataFrame) -> str:
     for _, r in summary.iterrows():
         if r["n"] == 0:
             continue
-        rows.append(f"<tr><td>{html.escape(r['measure'])}</td><td>{int(r['n'])}</td><td>{_fmt(r['mean'])} ± "
-                    f"{_fmt(r['sd'])}</td><td>[{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]</td>"
-                    f"<td>{_fmt(r['min'])} – {_fmt(r['max'])}</td></tr>")
+        rows.append(f"<tr><td>{html.escape(r['measure'])}</td><td>{int(r['n'])}</td><td>{format_value(r['mean'])} ± "
+                    f"{format_value(r['sd'])}</td><td>[{format_value(r['ci_low'])}, {format_value(r['ci_high'])}]</td>"
+                    f"<td>{format_value(r['min'])} – {format_value(r['max'])}</td></tr>")
     return ("<table><tr><th>measure</th><th>N</th><th>mean ± sd</th><th>95 % interval of the mean</th>"
             "<th>range</th></tr>" + "".join(rows) + "</table>")
 
@@ -302,10 +303,10 @@ def _faults_html(faults: pd.DataFrame) -> str:
     for _, r in faults.sort_values("ensemble_fault").iterrows():
         rows.append(f"<tr><td>E{int(r['ensemble_fault'])}</td><td>{int(r['members'])} ({r['frequency']:.0%})</td>"
                     f"<td>{html.escape(str(r['sense']))}, to {html.escape(str(r['dips_towards']))}</td>"
-                    f"<td>{_fmt(r['x_top_m_mean'])} ± {_fmt(r['x_top_m_sd'])}</td>"
-                    f"<td>{_fmt(r['dip_deg_mean'])} ± {_fmt(r['dip_deg_sd'])}°</td>"
-                    f"<td>{_fmt(r['throw_m_mean'])} ± {_fmt(r['throw_m_sd'])}</td>"
-                    f"<td>{_fmt(r['heave_m_mean'])} ± {_fmt(r['heave_m_sd'])}</td></tr>")
+                    f"<td>{format_value(r['x_top_m_mean'])} ± {format_value(r['x_top_m_sd'])}</td>"
+                    f"<td>{format_value(r['dip_deg_mean'])} ± {format_value(r['dip_deg_sd'])}°</td>"
+                    f"<td>{format_value(r['throw_m_mean'])} ± {format_value(r['throw_m_sd'])}</td>"
+                    f"<td>{format_value(r['heave_m_mean'])} ± {format_value(r['heave_m_sd'])}</td></tr>")
     return ("<table><tr><th>fault</th><th>members</th><th>kind</th><th>top x (m)</th><th>dip</th><th>throw (m)</th>"
             "<th>heave (m)</th></tr>" + "".join(rows) + "</table>")
 
@@ -331,7 +332,7 @@ def _write_page(res: EnsembleResult, out: str, pictures: dict) -> str:
         last = nums.max()
         s = res.summary[(res.summary["setup"] == setup) & (res.summary["number"] == last)]
         disp = s["displacement_m"].iloc[0] if len(s) else np.nan
-        parts.append(f"<h3>Increment {int(last)} (boundary displacement {_fmt(disp, ' m')})</h3>")
+        parts.append(f"<h3>Increment {int(last)} (boundary displacement {format_value(disp, ' m')})</h3>")
         for pic in pictures.get(setup, []):
             parts.append(f'<figure><img src="{html.escape(os.path.basename(pic))}"></figure>')
         parts.append(_summary_html(s))
@@ -488,16 +489,16 @@ def compare_ensembles(a, b, out=None, seed: int = 0, progress: bool | None = Non
         label_a, label_b = _label(a), _label(b)
         draw_comparison(table, os.path.join(out, "comparison.png"), f"{label_b} − {label_a}")
         rows_html = "".join(
-            f"<tr><td>{html.escape(r['measure'])}</td><td>{r['n_a']}</td><td>{_fmt(r['mean_a'])}</td><td>{r['n_b']}</td>"
-            f"<td>{_fmt(r['mean_b'])}</td><td>{_fmt(r['difference'])}</td><td>[{_fmt(r['ci_low'])}, "
-            f"{_fmt(r['ci_high'])}]</td><td>{_fmt(r['p_value'])}{'' if r['alternative'] == 'two-sided' else ' (' + r['alternative'] + ', one-sided)'}"
+            f"<tr><td>{html.escape(r['measure'])}</td><td>{r['n_a']}</td><td>{format_value(r['mean_a'])}</td><td>{r['n_b']}</td>"
+            f"<td>{format_value(r['mean_b'])}</td><td>{format_value(r['difference'])}</td><td>[{format_value(r['ci_low'])}, "
+            f"{format_value(r['ci_high'])}]</td><td>{format_value(r['p_value'])}{'' if r['alternative'] == 'two-sided' else ' (' + r['alternative'] + ', one-sided)'}"
             f"</td><td>{'differs' if r['differs'] else ''}</td></tr>"
             for _, r in table.iterrows() if r["n_a"] and r["n_b"])
         atomic_write(os.path.join(out, "index.html"), f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
 <title>cdem ensembles compared</title><style>{PAGE_STYLE}</style></head><body>
 <h1>{html.escape(label_b)} − {html.escape(label_a)}</h1><p>A: {html.escape(os.path.abspath(a))} ({html.escape(name_a)}),
-at a boundary displacement of {_fmt(da, ' m')}; B: {html.escape(os.path.abspath(b))} ({html.escape(name_b)}), at
-{_fmt(db, ' m')}. The difference of the means with its 95 % bootstrap interval and the permutation test's p-value;
+at a boundary displacement of {format_value(da, ' m')}; B: {html.escape(os.path.abspath(b))} ({html.escape(name_b)}), at
+{format_value(db, ' m')}. The difference of the means with its 95 % bootstrap interval and the permutation test's p-value;
 "differs" where the interval excludes zero and p ≤ {es.ALPHA}; a measure with a stated direction ("less",
 "greater") is tested one-sided (docs/ENSEMBLES.md).</p>
 <figure><img src="comparison.png"></figure><table><tr><th>measure</th><th>N A</th><th>mean A</th><th>N B</th>
