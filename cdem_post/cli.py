@@ -24,6 +24,7 @@ EPILOG = """examples:
   cdem-post export-vtk RUN --out vtk/ --increments 1-last --quantities displacement,gamma_max   (ParaView)
   cdem-post export-dump RUN --out run.dump --increments all                                   (OVITO, LAMMPS)
   cdem-post structure RUN --increment all --out structure/   (faults, throws, horizons, wedge taper, graben width)
+  cdem-post seismic RUN --method psf --frequency 30 --out seismic/   (SEG-Y, PNG and labels per increment)
   cdem-post biaxial runs/biaxial_* --out calibration/
   cdem-post repose runs/repose
   cdem-post render RUN --increment last --color gamma_max --out strain.png
@@ -288,6 +289,96 @@ def cmd_structure(args) -> int:
     print(summary_table(res))
     for note in res.notes:
         print(f"note: {note}", file=sys.stderr)
+    for path in paths:
+        print(path)
+    return 0
+
+
+def add_seismic_options(p) -> None:
+    """The options that say how a synthetic seismic section is made (``seismic`` and ``batch``)."""
+    g = p.add_argument_group("seismic (docs/SEISMIC.md)")
+    g.add_argument("--properties", help="CSV layer,vp_m_s,density_kg_m3 (layer numbers, ranges such as 25-40, "
+                   "water, basement); default: two lithologies alternating layer by layer")
+    g.add_argument("--wavelet", choices=("ricker", "ormsby"), default="ricker")
+    g.add_argument("--frequency", type=float, default=25.0, help="the Ricker's peak frequency (Hz, default 25)")
+    g.add_argument("--ormsby", help="the Ormsby's corner frequencies f1,f2,f3,f4 (Hz), e.g. 5,10,40,60")
+    g.add_argument("--method", choices=("convolution", "psf"), default="convolution",
+                   help="1-D convolution along each column, the wavelet stretched by its velocities (default), or "
+                        "a 2-D point-spread function (lateral resolution, dip-limited illumination)")
+    g.add_argument("--max-angle", type=float, default=45.0,
+                   help="the PSF's maximum illumination angle from the vertical (degrees, default 45)")
+    g.add_argument("--pixel", type=float, help="pixel and depth sample (m); default: Nyquist for the wavelet in "
+                   "the slowest rock, at most half the smallest radius")
+    g.add_argument("--layers", choices=("smoothed", "elements"), default="smoothed",
+                   help="a pixel's layer: the layer numbers smoothed over one radius (default; the layers' tops are "
+                        "the structure analysis's horizons) or its element's (rows of disks)")
+    g.add_argument("--damage", choices=("none", "dilatation", "gamma_max"), default="none",
+                   help="lower the velocity of deformed elements (default none)")
+    g.add_argument("--damage-factor", type=float,
+                   help="R of Vp(1 - R ev) for dilatation (default 5), D of Vp(1 - D(1 - exp(-gamma))) (default 0.3)")
+    g.add_argument("--noise", type=float, help="add band-limited noise at this signal-to-noise ratio (RMS)")
+    g.add_argument("--seed", type=int, default=0, help="the noise's random seed (default 0)")
+    g.add_argument("--water", type=float, help="water above the model and basement below it (m)")
+    g.add_argument("--fault-width", type=float, help="the fault mask's width (m; default the largest diameter)")
+
+
+def seismic_settings(args):
+    """The :class:`~cdem_post.analysis.seismic.SeismicSettings` of ``add_seismic_options``' arguments."""
+    from cdem_post.analysis.seismic import SeismicSettings, Wavelet
+
+    corners = None
+    if args.ormsby:
+        try:
+            corners = tuple(float(v) for v in args.ormsby.split(","))
+        except ValueError:
+            raise CdemInputError(f"--ormsby {args.ormsby!r}: expected four frequencies f1,f2,f3,f4 in Hz, "
+                                 "e.g. 5,10,40,60") from None
+    if args.wavelet == "ormsby" and corners is None:
+        raise CdemInputError("--wavelet ormsby needs --ormsby f1,f2,f3,f4 (Hz), e.g. --ormsby 5,10,40,60")
+    wavelet = Wavelet(args.wavelet, args.frequency, corners)
+    return SeismicSettings(wavelet, args.method, args.max_angle, args.pixel, args.properties, args.damage,
+                           args.damage_factor, args.noise, args.seed, args.water, args.fault_width, layers=args.layers)
+
+
+@command
+def declare_seismic(sp) -> None:
+    p = command.sub(sp, "seismic", "synthetic seismic of a run, with labels (faults, horizons, layers, gamma max)",
+            "Image the run as a seismic survey would (docs/SEISMIC.md): velocity and density per layer (--properties, "
+            "or the default two lithologies), water above and basement below, the reflectivity in depth, and a 1-D "
+            "convolution with the wavelet stretched by the local velocity or a 2-D point-spread function. Per "
+            "increment N writes seismic_N.sgy (SEG-Y, one trace per column, x in the trace headers, the depth sample "
+            "interval in mm in the binary header), seismic_N.npy, seismic_N.png, and the labels on the same grid "
+            "labels_N.npz (fault mask and fault numbers from the structure analysis, horizon numbers, layer numbers, "
+            "gamma max) with labels_N.png; properties.csv and seismic.json record how.")
+    p.add_argument("path", help="run folder, store or displacement table")
+    p.add_argument("--increment", default="last", help="last (default), all, an index, 3,7,last, 2-10 or 2:10:2")
+    p.add_argument("--out", required=True, help="folder for the files (created)")
+    p.add_argument("--cmap", choices=("gray", "rwb"), default="gray", help="the picture's colours: grey "
+                   "(default) or red-white-blue")
+    p.add_argument("--no-labels", action="store_true", help="no structure analysis: labels without faults and "
+                   "horizons (faster)")
+    p.add_argument("--no-segy", action="store_true", help="do not write SEG-Y files")
+    add_seismic_options(p)
+    command.progress_option(p)
+    add_reader_options(p)
+    p.set_defaults(func=cmd_seismic)
+
+
+def cmd_seismic(args) -> int:
+    import numpy as np
+
+    from cdem_post.seismic import make_seismic
+
+    _agg()
+    settings = seismic_settings(args)
+    run = open_from_args(args)
+    sections, paths = make_seismic(run, args.out, args.increment, settings, labels=not args.no_labels,
+                                   cmap=args.cmap, progress=False if args.no_progress else None,
+                                   segy=not args.no_segy)
+    for s in sections:
+        faults = len(np.unique(s.labels["fault_id"])) - 1 if s.labels["fault_id"].any() else 0
+        print(f"increment {s.number}: {s.amplitude.shape[1]} traces x {s.amplitude.shape[0]} samples at "
+              f"{s.pixel_m:g} m, {faults} faults labelled, largest amplitude {float(np.abs(s.amplitude).max()):.3f}")
     for path in paths:
         print(path)
     return 0

@@ -111,6 +111,17 @@ def _stress_column(column: str):
     return compute
 
 
+def _seismic(run, i, reference, lag):
+    from cdem_post.analysis.seismic import section
+
+    def compute():
+        inc = run[i]
+        amp = section(run, i).sample(inc.x, inc.y)
+        return {"seismic_amplitude": np.where(inc.is_wall | ~inc.present, np.nan, amp)}
+
+    return dict(run.remembered(("seismic", i, i), compute))
+
+
 def _q(name, label, columns, compute, doc, cmap="viridis", diverging=False, divisor=1.0, reference=True,
        stress=False, color_column=None, robust=False) -> Quantity:
     return Quantity(name, label, tuple(columns), color_column or columns[0], divisor, cmap, diverging, robust, reference,
@@ -145,9 +156,14 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     _q("differential_stress", "differential stress σ1 − σ3 (MPa)", ("differential_stress_pa",),
        _stress_column("differential_stress_pa"), "differential_stress_pa (Pa; needs stress columns)",
        cmap="plasma", divisor=1e6, reference=False, stress=True),
+    _q("seismic", "seismic amplitude (Ricker 25 Hz)", ("seismic_amplitude",), _seismic,
+       "seismic_amplitude: the synthetic seismic section's amplitude at the element's centre (the default "
+       "section of cdem-post seismic: Ricker 25 Hz, 1-D convolution; docs/SEISMIC.md)", cmap="gray", diverging=True,
+       reference=False),
 )}
 #: what the figures, the page and the viewer can colour by besides "layer"
-COLOR_QUANTITIES = ("displacement", "gamma_max", "neighbour_slip", "sigma_1", "uplift", "dilatation", "rotation")
+COLOR_QUANTITIES = ("displacement", "gamma_max", "neighbour_slip", "sigma_1", "uplift", "dilatation", "rotation",
+                    "seismic")
 
 
 def quantity(name: str, choices=None) -> Quantity:

@@ -22,7 +22,7 @@ from matplotlib.collections import LineCollection
 from cdem_post.analysis.uplift import symmetric_limits
 from cdem_post.render.raster import TrueSizeDisks
 from cdem_post.run import Increment
-from cdem_post.shared.model import BIAXIAL, PREGROWTH_LAYERS, REPOSE, boundary_of, weak_layers
+from cdem_post.shared.model import BIAXIAL, PREGROWTH_LAYERS, REPOSE, boundary_of, weak_of
 
 YELLOW = mcolors.to_rgba("#f2c230")
 RED = mcolors.to_rgba("#c0392b")
@@ -62,11 +62,7 @@ def layer_colors(inc: Increment, parameters: dict | None = None, band_layers: in
 
 def weak_mask(inc: Increment, params: dict) -> np.ndarray:
     """Elements of the weak interval recorded in the parameters (by pre-growth layer)."""
-    where = str(params.get("weak_interval", "none")).lower()
-    portion = params.get("weak_portion")
-    if not isinstance(portion, (int, float)) or isinstance(portion, bool):
-        return np.zeros(len(inc), bool)
-    return weak_layers(inc.layer, where, portion)
+    return weak_of(inc.layer, params)
 
 
 def value_colors(inc: Increment, values, cmap, norm) -> np.ndarray:

@@ -14,7 +14,7 @@ from cdem_post.analysis.quantities import display_values
 from cdem_post.render.figure import element_colors
 from cdem_post.shared.model import has_weak_interval
 
-COLORS = ("layer", "displacement", "gamma_max", "uplift", "sigma_1")
+COLORS = ("layer", "displacement", "gamma_max", "uplift", "sigma_1", "seismic")
 BACKENDS = ("webgl", "canvas")
 #: the drawing frame's fraction of padding around the free elements in the first view
 FIT_PADDING = 0.03

@@ -33,6 +33,16 @@ def weak_layers(layer, where: str, portion_percent: float) -> np.ndarray:
     return (layer > PREGROWTH_LAYERS - n) & (layer <= PREGROWTH_LAYERS)
 
 
+def weak_of(layer, parameters) -> np.ndarray:
+    """True for elements of the weak interval a run's parameters record (``weak_interval``,
+    ``weak_portion``); none where they record none."""
+    where = str(parameters.get("weak_interval", "none")).lower()
+    portion = parameters.get("weak_portion")
+    if not isinstance(portion, (int, float)) or isinstance(portion, bool):
+        return np.zeros(np.shape(layer), bool)
+    return weak_layers(layer, where, portion)
+
+
 def boundary_of(parameters) -> str:
     """The boundary condition a run's summary records ('' where it records none: a cdem2D folder)."""
     return str(parameters.get("boundary", "") or "")

@@ -127,21 +127,28 @@ def smooth_image(image, sigma_px: float, inside) -> np.ndarray:
     return out
 
 
-def element_grid(x, y, radius, use, pixel_m: float, dilate_m: float, margin_m: float = 0.0) -> ElementGrid:
+def element_grid(x, y, radius, use, pixel_m: float, dilate_m: float, margin_m: float = 0.0,
+                 bounds_m=None) -> ElementGrid:
     """The :class:`ElementGrid` of the ``use`` elements (positions and radii in metres).
 
-    The grid spans the elements' extent plus ``margin_m`` on every side; ``dilate_m`` is how far
-    beyond its rim an element still claims a pixel (voids narrower than about twice this are filled).
+    The grid spans the elements' extent plus ``margin_m`` on every side, or ``bounds_m`` = (x0, x1,
+    y0, y1) when given (its lower-left corner at (x0, y0), as many whole pixels as reach x1 and y1);
+    ``dilate_m`` is how far beyond its rim an element still claims a pixel (voids narrower than about
+    twice this are filled).
     """
     x, y, radius = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, y, radius))
     use = np.ascontiguousarray(use, dtype=np.bool_)
     if not use.any():
         return ElementGrid(0.0, 0.0, float(pixel_m), np.full((1, 1), -1, np.int32))
-    reach = float(np.max(radius[use])) + dilate_m + margin_m
-    x0 = float(np.min(x[use])) - reach
-    y0 = float(np.min(y[use])) - reach
-    nx = int(math.ceil((float(np.max(x[use])) + reach - x0) / pixel_m)) + 1
-    ny = int(math.ceil((float(np.max(y[use])) + reach - y0) / pixel_m)) + 1
+    if bounds_m is None:
+        reach = float(np.max(radius[use])) + dilate_m + margin_m
+        x0, y0 = float(np.min(x[use])) - reach, float(np.min(y[use])) - reach
+        nx = int(math.ceil((float(np.max(x[use])) + reach - x0) / pixel_m)) + 1
+        ny = int(math.ceil((float(np.max(y[use])) + reach - y0) / pixel_m)) + 1
+    else:
+        x0, x1, y0, y1 = (float(v) for v in bounds_m)
+        nx = max(int(math.ceil((x1 - x0) / pixel_m)), 1)
+        ny = max(int(math.ceil((y1 - y0) / pixel_m)), 1)
     owner = _owner_grid(x, y, radius, use, x0, y0, float(pixel_m), nx, ny, float(dilate_m))
     return ElementGrid(x0, y0, float(pixel_m), owner)
 
