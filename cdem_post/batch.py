@@ -1,10 +1,14 @@
 """Batch post-processing of many runs on Dask, and the calibration of a sweep in one command.
 
-``cdem-post batch DIR... --analysis strain|stress|uplift|report [--increments SPEC]`` computes
-per-increment results for many runs in parallel (one Dask task per run and increment) and writes
-them next to each run: ``RUN/analysis/<analysis>_<N>.csv`` (N the increment number), or
-``RUN/report/`` for ``report``. Each run is imported into its store first, so the tasks reopen it
-in milliseconds. DIR is a run folder or a folder of run folders (a sweep).
+``cdem-post batch DIR... --analysis strain|stress|uplift|report|seismic [--increments SPEC]``
+computes per-increment results for many runs in parallel (one Dask task per run and increment) and
+writes them next to each run: ``RUN/analysis/<analysis>_<N>.csv`` (N the increment number),
+``RUN/report/`` for ``report``, ``RUN/seismic/`` for ``seismic`` (the files of ``cdem-post seismic``;
+each task measures its increment's structures alone, so a label's fault number is that image's).
+With ``--dataset OUT.zarr`` the seismic sections become one training set (:func:`cdem_post.seismic.
+training_set`), on one pixel (``--pixel``, or the smallest default among the runs). Each run is
+imported into its store first, so the tasks reopen it in milliseconds. DIR is a run folder or a
+folder of run folders (a sweep).
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from cdem_post.shared import defaults
 from cdem_post.shared.model import BIAXIAL, REPOSE, boundary_of
 from cdem_post.shared.runfolder import find_runs
 
-ANALYSES = (*defaults.TABLES, "report")  # a per-element table, or a report
+ANALYSES = (*defaults.TABLES, "report", "seismic")  # a per-element table, a report, or seismic sections
 
 
 def analysis_task(run_path: str, analysis: str, index: int | None, reference="total") -> str:
@@ -34,6 +38,8 @@ def analysis_task(run_path: str, analysis: str, index: int | None, reference="to
 
     use_threads(1)  # a worker of make_client's cluster runs one task at a time on one core
     run = open_run(run_path)
+    if analysis == "seismic":
+        return seismic_task(run, index, reference)
     if analysis == "report":
         from cdem_post.report import make_report
 
@@ -45,9 +51,28 @@ def analysis_task(run_path: str, analysis: str, index: int | None, reference="to
     return write_csv(df, os.path.join(folder, f"{analysis}_{run.numbers[index]}.csv"))
 
 
+def seismic_task(run, index: int, settings) -> dict:
+    """One seismic task: an increment's section with its labels, written to RUN/seismic/; returns what
+    :func:`cdem_post.seismic.training_set` needs of it."""
+    from cdem_post.analysis.seismic import section
+    from cdem_post.analysis.structures import structure
+    from cdem_post.seismic import write_section
+
+    s = section(run, index, settings, structure(run, index, progress=False))
+    folder = os.path.join(str(run.path), "seismic")
+    os.makedirs(folder, exist_ok=True)
+    paths = write_section(s, folder, os.path.basename(os.path.normpath(str(run.path))))
+    by_suffix = {os.path.basename(p).split("_")[0] + os.path.splitext(p)[1]: p for p in paths}
+    return {"run": str(run.path), "number": s.number, "displacement_m": s.displacement_m, "paths": paths,
+            "npy": by_suffix["seismic.npy"], "npz": by_suffix["labels.npz"]}
+
+
 def run_batch(paths, analysis: str, increments: str | None = None, reference="total", scheduler: str | None = None,
-              workers: int | None = None, progress: bool | None = None, client=None) -> pd.DataFrame:
-    """Run an analysis over many runs/increments as Dask tasks; returns (run, increment, output) rows."""
+              workers: int | None = None, progress: bool | None = None, client=None, seismic=None,
+              dataset=None, patch=None) -> pd.DataFrame:
+    """Run an analysis over many runs/increments as Dask tasks; returns (run, increment, output) rows
+    (for seismic, one row per file written, and with ``dataset`` the training set's path last).
+    ``seismic``: the :class:`~cdem_post.analysis.seismic.SeismicSettings` of a seismic batch."""
     from dask.distributed import as_completed
 
     from cdem_post.importer import import_run
@@ -55,6 +80,8 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
 
     if analysis not in ANALYSES:
         raise CdemInputError(f"--analysis {analysis!r}: expected one of {', '.join(ANALYSES)}")
+    if dataset is not None and analysis != "seismic":
+        raise CdemInputError("--dataset gathers seismic sections: give it with --analysis seismic")
     runs = find_runs(paths)
     jobs = []
     for r in runs:
@@ -63,6 +90,16 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
             jobs.append((r, None))
         else:
             jobs += [(r, i) for i in parse_increments(increments, len(res.run))]
+    if analysis == "seismic":
+        from dataclasses import replace
+
+        from cdem_post.analysis.seismic import SeismicSettings, pixel_for
+        from cdem_post.run import open_run
+
+        seismic = seismic or SeismicSettings()
+        if dataset is not None and seismic.pixel_m is None:  # one pixel for every sample
+            seismic = replace(seismic, pixel_m=min(pixel_for(open_run(r), -1, seismic) for r in runs))
+        reference = seismic
     from cdem_post.shared.cluster import close_client, make_client
 
     own = client is None
@@ -77,7 +114,19 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
     finally:
         if own:
             close_client(client)
-    return pd.DataFrame(rows).sort_values(["run", "increment"], na_position="first").reset_index(drop=True)
+    table = pd.DataFrame(rows).sort_values(["run", "increment"], na_position="first").reset_index(drop=True)
+    if analysis != "seismic":
+        return table
+    sections = list(table["output"])
+    table = pd.DataFrame([{"run": s["run"], "increment": i, "output": p}
+                          for s, i in zip(sections, table["increment"]) for p in s["paths"]])
+    if dataset is not None:
+        from cdem_post.seismic import training_set
+
+        made = training_set(sections, dataset, patch, attrs=seismic.describe())
+        table = pd.concat([table, pd.DataFrame([{"run": None, "increment": None, "output": made["path"]}])],
+                          ignore_index=True)
+    return table
 
 
 def calibrate(sweep_dir, out_dir, sigma_3: str = "confining") -> dict:

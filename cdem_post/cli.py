@@ -25,6 +25,7 @@ EPILOG = """examples:
   cdem-post export-dump RUN --out run.dump --increments all                                   (OVITO, LAMMPS)
   cdem-post structure RUN --increment all --out structure/   (faults, throws, horizons, wedge taper, graben width)
   cdem-post seismic RUN --method psf --frequency 30 --out seismic/   (SEG-Y, PNG and labels per increment)
+  cdem-post batch runs/nf-seeds --analysis seismic --increments all --dataset train.zarr --patch 128x128
   cdem-post biaxial runs/biaxial_* --out calibration/
   cdem-post repose runs/repose
   cdem-post render RUN --increment last --color gamma_max --out strain.png
@@ -682,13 +683,21 @@ def cmd_report(args) -> int:
 @command
 def declare_batch(sp) -> None:
     p = command.sub(sp, "batch", "an analysis over many runs and increments, in parallel on Dask",
-            "Compute strain, stress, uplift, displacement or a report for many runs (a run folder, or a "
-            "folder of run folders such as a sweep) and increments as Dask tasks; results are written "
-            "next to each run (RUN/analysis/<analysis>_<N>.csv, RUN/report/).")
+            "Compute strain, stress, uplift, displacement, a report or synthetic seismic for many runs (a run "
+            "folder, or a folder of run folders such as a sweep or an ensemble) and increments as Dask tasks; "
+            "results are written next to each run (RUN/analysis/<analysis>_<N>.csv, RUN/report/, RUN/seismic/). "
+            "--analysis seismic --dataset OUT.zarr also gathers the sections and their labels into one training "
+            "set.")
     p.add_argument("paths", nargs="+", help="run folders or folders of run folders")
-    p.add_argument("--analysis", required=True, choices=["strain", "stress", "uplift", "displacement", "report"])
+    p.add_argument("--analysis", required=True, choices=["strain", "stress", "uplift", "displacement", "report",
+                                                         "seismic"])
     p.add_argument("--increments", default="last", help="last (default), all, 3,7,last or a slice 2:10:2")
     p.add_argument("--reference", default="total")
+    p.add_argument("--dataset", help="with --analysis seismic: gather the sections into one training set, an "
+                   "xarray dataset written as zarr at this path (images and labels, one chunk per sample)")
+    p.add_argument("--patch", help="with --dataset: cut each section into patches of ROWSxCOLS pixels, e.g. 128x128 "
+                   "(default: whole sections, padded to the largest)")
+    add_seismic_options(p)
     g = p.add_mutually_exclusive_group()
     g.add_argument("--scheduler", help="address of a running Dask scheduler")
     g.add_argument("--workers", type=int, help="local Dask workers (default: one per core)")
@@ -699,8 +708,19 @@ def declare_batch(sp) -> None:
 def cmd_batch(args) -> int:
     from cdem_post.batch import run_batch
 
+    patch = None
+    if args.patch:
+        try:
+            patch = tuple(int(v) for v in args.patch.lower().split("x"))
+            assert len(patch) == 2 and min(patch) > 0
+        except (ValueError, AssertionError):
+            raise CdemInputError(f"--patch {args.patch!r}: expected ROWSxCOLS in pixels, e.g. 128x128") from None
+    if args.analysis == "seismic":
+        _agg()
     table = run_batch(args.paths, args.analysis, args.increments, args.reference, args.scheduler, args.workers,
-                      progress=False if args.no_progress else None)
+                      progress=False if args.no_progress else None,
+                      seismic=seismic_settings(args) if args.analysis == "seismic" else None, dataset=args.dataset,
+                      patch=patch)
     for out in table["output"]:
         print(out)
     return 0

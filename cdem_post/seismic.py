@@ -171,3 +171,119 @@ def make_seismic(run, out_dir, increment="last", settings: SeismicSettings | Non
             "increments": [s.number for s in sections], "labels": labels, "units": "m, m/s, kg/m3"}
     paths.append(os.path.abspath(atomic_write(os.path.join(out_dir, "seismic.json"), json.dumps(info, indent=1))))
     return sections, paths
+
+
+def _tiles(shape, patch):
+    """Top-left corners of ``patch``-sized tiles covering ``shape`` (stride = patch; the last tile of a
+    row or column aligned with the image's end; one tile where the image is smaller)."""
+    starts = []
+    for n, p in zip(shape, patch):
+        s = list(range(0, max(n - p, 0) + 1, p))
+        if n > p and s[-1] != n - p:
+            s.append(n - p)
+        starts.append(s)
+    return [(r, c) for r in starts[0] for c in starts[1]]
+
+
+#: each training-set variable's dtype and its value where a sample is padded
+_DATASET_VARIABLES = {"seismic": (np.float32, 0.0), "fault_mask": (np.uint8, 0), "fault_id": (np.int32, 0),
+                      "horizon": (np.int16, 0), "layer": (np.int16, -2), "gamma_max": (np.float32, np.nan),
+                      "valid": (np.uint8, 0)}
+
+
+def _sample_arrays(amplitude, labels, r0, c0, shape):
+    out = {}
+    h, w = shape
+    sources = {"seismic": amplitude, **{k: labels[k] for k in LABELS},
+               "valid": np.ones(amplitude.shape, np.uint8)}
+    for name, (dtype, pad) in _DATASET_VARIABLES.items():
+        a = np.full(shape, pad, dtype)
+        piece = sources[name][r0:r0 + h, c0:c0 + w]
+        a[:piece.shape[0], :piece.shape[1]] = piece
+        out[name] = a
+    return out
+
+
+def training_set(items, out, patch: tuple[int, int] | None = None, attrs: dict | None = None,
+                 batch: int = 16) -> dict:
+    """Sections written by :func:`write_section` gathered into one xarray dataset written as zarr at
+    ``out`` (replaced whole: written beside it, then renamed), one chunk per sample.
+
+    ``items``: dicts with ``run`` (path), ``number`` (increment), ``displacement_m``, ``npy`` and
+    ``npz`` (the section's files). Without ``patch`` each section is one sample, padded to the largest
+    (rows, columns) at the bottom and right (``valid`` 0 there; ``layer`` −2, ``seismic`` 0,
+    ``gamma_max`` NaN); with ``patch`` = (rows, columns) each section is cut into tiles of that size.
+    Every section must share one pixel. Returns {"path", "samples", "shape"}.
+    """
+    import shutil
+
+    import xarray as xr
+
+    items = list(items)
+    if not items:
+        raise CdemInputError("no sections to gather into a training set")
+    metas = []
+    for it in items:
+        with np.load(it["npz"]) as z:
+            metas.append((float(z["pixel_m"]), float(z["x_m"][0]), float(z["y_m"][0])))
+        it["shape"] = np.load(it["npy"], mmap_mode="r").shape
+    pixels = sorted({m[0] for m in metas})
+    if len(pixels) > 1:
+        raise CdemInputError(f"the sections have different pixels ({', '.join(f'{p:g}' for p in pixels)} m); a training "
+                             "set needs one: give --pixel")
+    pixel = pixels[0]
+    shape = tuple(patch) if patch else tuple(int(max(it["shape"][k] for it in items)) for k in (0, 1))
+    runs = sorted({os.path.abspath(it["run"]) for it in items})
+    out = os.path.abspath(os.fspath(out))
+    tmp = _temporary(out)
+    if os.path.exists(tmp):
+        shutil.rmtree(tmp)
+    samples, pending, written = 0, [], False
+    info = {"runs": json.dumps(runs), "pixel_m": pixel, "rows": "top down (z: depth index)",
+            "created_by": f"cdem-post {__version__}", "units": "m, m/s, kg/m3",
+            "layer_codes": "element layer >= 1, -1 water, 0 basement, -2 padding",
+            **{k: json.dumps(v) if isinstance(v, (dict, list)) else v for k, v in (attrs or {}).items()
+               if v is not None}}
+
+    def flush():
+        nonlocal written, pending
+        if not pending:
+            return
+        data = {name: (("sample", "z", "x"), np.stack([p[0][name] for p in pending]))
+                for name in _DATASET_VARIABLES}
+        coords = {k: ("sample", np.array([p[1][k] for p in pending])) for k in pending[0][1]}
+        ds = xr.Dataset(data, coords=coords, attrs=info)
+        if not written:
+            ds.to_zarr(tmp, mode="w", encoding={name: {"chunks": (1, *shape)} for name in _DATASET_VARIABLES},
+                       consolidated=True)
+            written = True
+        else:
+            ds.to_zarr(tmp, append_dim="sample", consolidated=True)
+        pending = []
+
+    try:
+        for it, (px, x0, y0) in zip(items, metas):
+            amplitude = np.load(it["npy"])
+            with np.load(it["npz"]) as z:
+                labels = {k: z[k] for k in LABELS}
+            corners = _tiles(amplitude.shape, shape) if patch else [(0, 0)]
+            for r0, c0 in corners:
+                meta = {"run_index": runs.index(os.path.abspath(it["run"])), "increment": int(it["number"]),
+                        "displacement_m": float(it["displacement_m"]), "row0": int(r0), "col0": int(c0),
+                        "x0_m": x0 + c0 * pixel, "y0_m": y0 - r0 * pixel}
+                pending.append((_sample_arrays(amplitude, labels, r0, c0, shape), meta))
+                samples += 1
+                if len(pending) >= batch:
+                    flush()
+        flush()
+        if os.path.exists(out):
+            old = out + f".old-{os.getpid()}"
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return {"path": out, "samples": samples, "shape": shape}

@@ -31,7 +31,7 @@ from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
 
 __all__ = ["SeismicSettings", "Section", "seismic", "section", "Wavelet", "PropertyTable", "read_table",
-           "default_table", "METHODS", "WAVELETS", "DAMAGES", "default_pixel"]
+           "default_table", "METHODS", "WAVELETS", "DAMAGES", "LAYERS", "default_pixel", "pixel_for", "image"]
 
 METHODS = imaging.METHODS
 LAYERS = ("smoothed", "elements")
@@ -187,6 +187,32 @@ class Section:
                                    cval=np.nan)
 
 
+def _default_pixel_of(inc, free, vp, scale_vp, wavelet: Wavelet) -> float:
+    slowest = float((vp[free] * (scale_vp[free] if scale_vp is not None else 1.0)).min())
+    return default_pixel(wavelet, slowest, float(inc.radius[free].min()))
+
+
+def pixel_for(run: Run, current=-1, settings: SeismicSettings | None = None) -> float:
+    """The pixel (m) :func:`section` uses for an increment: the settings' ``pixel_m``, or
+    :func:`default_pixel` for its slowest (damaged) rock and smallest element."""
+    settings = settings or SeismicSettings()
+    if settings.pixel_m:
+        return float(settings.pixel_m)
+    i = resolve_index(run, current)
+    inc = run[i]
+    free = inc.present & ~inc.is_wall
+    vp = np.ones(len(inc))
+    vp[free], rho = settings.table_for(run, inc.layer[free]).element_values(inc.layer[free])
+    scale = None
+    if settings.damage != "none":
+        from cdem_post.analysis.quantities import values
+
+        d = {"dilatation": values(run, i, "dilatation")} if settings.damage == "dilatation" else \
+            {"gamma_max": values(run, i, "gamma_max")}
+        scale = damaged(vp, np.ones(len(inc)), settings.damage, settings.damage_factor, **d)[0] / vp
+    return _default_pixel_of(inc, free, vp, scale, settings.wavelet)
+
+
 def image(vp, density, pixel_m: float, settings: SeismicSettings, background_m_s: float, rock=None):
     """(amplitude, reflectivity) of a property grid (top-down) by the settings' method, with noise."""
     refl = imaging.reflectivity(vp, density)
@@ -229,15 +255,14 @@ def section(run: Run, current=-1, settings: SeismicSettings | None = None, struc
         vp, rho = damaged(vp0, rho0, settings.damage, settings.damage_factor, dilatation=strain, gamma_max=gamma)
         scale_vp, scale_rho = vp / vp0, rho / rho0
     wave = settings.wavelet
-    rmin, rmax = float(inc.radius[free].min()), float(inc.radius[free].max())
-    slowest = float(vp0[free].min() * (scale_vp[free].min() if scale_vp is not None else 1.0))
-    pixel = settings.pixel_m or default_pixel(wave, slowest, rmin)
+    rmax = float(inc.radius[free].max())
+    pixel = settings.pixel_m or _default_pixel_of(inc, free, vp0, scale_vp, wave)
     half_depth = lambda v: wave.half_length_s * v / 2.0  # noqa: E731
     top = settings.water_m or max(2.0 * half_depth(table.water[0]), 2.0 * pixel)
     bottom = settings.water_m or max(2.0 * half_depth(table.basement[0]), 2.0 * pixel)
-    x_m, y_m, owner, medium = imaging.layer_grid(inc.x, inc.y, inc.radius, free, layer, pixel, top, bottom,
-                                                 rmax if settings.layers == "smoothed" else None)
-    vp_img, rho_img = imaging.properties_of(medium, owner, table, scale_vp, scale_rho)
+    x_m, y_m, owner, medium, other, weight = imaging.layer_grid(
+        inc.x, inc.y, inc.radius, free, layer, pixel, top, bottom, rmax if settings.layers == "smoothed" else None)
+    vp_img, rho_img = imaging.properties_of(medium, owner, table, scale_vp, scale_rho, other, weight)
     rock = owner >= 0
     background = settings.background_velocity_m_s or float(np.median(vp_img[rock]))
     amp, refl = image(vp_img, rho_img, pixel, settings, background, rock)

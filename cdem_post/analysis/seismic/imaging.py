@@ -42,15 +42,43 @@ METHODS = ("convolution", "psf")
 WATER_CODE, BASEMENT_CODE = -1, 0
 
 
+def _contour_blend(smooth, present):
+    """(nearest, other, weight): each pixel's nearest layer of ``present`` (sorted) to the smoothed
+    layer field, and where a contour between two consecutive layers crosses the pixel the layer on its
+    other side with the share of the pixel it covers (the signed distance to the contour over the
+    field's gradient, clipped to the pixel: anti-aliased layer tops, which a staircase of whole pixels
+    would not be)."""
+    if present.size < 2:
+        full = np.full(smooth.shape, present[0] if present.size else 1, np.int64)
+        return full, full, np.zeros(smooth.shape)
+    levels = 0.5 * (present[1:] + present[:-1])
+    k = np.clip(np.searchsorted(levels, smooth), 0, levels.size - 1)  # levels[k] >= smooth > levels[k-1]
+    left = np.clip(k - 1, 0, levels.size - 1)
+    use_left = np.abs(smooth - levels[left]) < np.abs(levels[k] - smooth)
+    k = np.where(use_left, left, k)  # the nearest level
+    level = levels[k]
+    below, above = present[k], present[k + 1]
+    gy, gx = np.gradient(smooth)
+    grad = np.hypot(gx, gy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.where(grad > 0, (smooth - level) / grad, np.inf * np.sign(smooth - level + 1e-300))
+    nearest = np.where(smooth >= level, above, below)
+    other = np.where(smooth >= level, below, above)
+    weight = np.clip(0.5 - np.abs(d), 0.0, 0.5)
+    return nearest, other, weight
+
+
 def layer_grid(x, y, radius, use, layer, pixel_m: float, top_m: float, bottom_m: float,
                smooth_m: float | None = None):
-    """(x_m, y_m, owner, medium): the grid of the ``use`` elements (module docstring), top-down;
-    ``x_m`` the columns' and ``y_m`` the rows' centres, ``top_m`` of water above the highest element
-    and ``bottom_m`` of basement below the lowest. ``owner`` is each pixel's element (-1 in water or
-    basement); ``medium`` its layer: the owner's (``smooth_m`` None), or the layer numbers smoothed by a
-    Gaussian of ``smooth_m`` over the model and rounded to the nearest layer present (the horizons of
-    the structure analysis are the same field's contours); :data:`WATER_CODE` and
-    :data:`BASEMENT_CODE` around the model."""
+    """(x_m, y_m, owner, medium, other, weight): the grid of the ``use`` elements (module docstring),
+    top-down; ``x_m`` the columns' and ``y_m`` the rows' centres, ``top_m`` of water above the highest
+    element and ``bottom_m`` of basement below the lowest. ``owner`` is each pixel's element (-1 in
+    water or basement); ``medium`` its layer: the owner's (``smooth_m`` None), or the layer numbers
+    smoothed by a Gaussian of ``smooth_m`` over the model and rounded to the nearest layer present (the
+    horizons of the structure analysis are the same field's contours), with the surface and the base
+    smoothed alike; :data:`WATER_CODE` and :data:`BASEMENT_CODE` around the model. Where a smoothed
+    boundary crosses a pixel, ``other`` is the medium on its far side and ``weight`` (0 to ½) the
+    share of the pixel it takes (``weight`` 0 elsewhere, and everywhere without smoothing)."""
     x, y, radius = (np.asarray(a, dtype=np.float64) for a in (x, y, radius))
     layer = np.asarray(layer, dtype=np.int64)
     rmax = float(radius[use].max())
@@ -60,49 +88,66 @@ def layer_grid(x, y, radius, use, layer, pixel_m: float, top_m: float, bottom_m:
     owner = grid.owner  # rows up in y
     solid = owner >= 0
     ny, nx = owner.shape
-    rows = np.arange(ny)[:, None]
+    rows = np.arange(ny, dtype=np.float64)[:, None]
     any_solid = solid.any(axis=0)
-    top = np.where(any_solid, ny - 1 - np.argmax(solid[::-1], axis=0), -1)
-    low = np.where(any_solid, np.argmax(solid, axis=0), ny)
-    if smooth_m is not None and any_solid.all():  # the surface and the base as smooth as the layers
-        top = np.rint(ndi.gaussian_filter1d(top.astype(np.float64), smooth_m / pixel_m, mode="nearest")).astype(int)
-        low = np.rint(ndi.gaussian_filter1d(low.astype(np.float64), smooth_m / pixel_m, mode="nearest")).astype(int)
-    water_px = rows > top[None, :]
-    basement_px = (rows < low[None, :]) & any_solid[None, :]
-    rock = ~(water_px | basement_px)
+    # the surface and the base in pixels from the grid's bottom edge (upper edge of the highest element
+    # pixel, lower edge of the lowest)
+    surface = np.where(any_solid, ny - np.argmax(solid[::-1], axis=0), 0).astype(np.float64)
+    base = np.where(any_solid, np.argmax(solid, axis=0), ny).astype(np.float64)
+    if smooth_m is not None and any_solid.all():
+        surface = ndi.gaussian_filter1d(surface, smooth_m / pixel_m, mode="nearest")
+        base = ndi.gaussian_filter1d(base, smooth_m / pixel_m, mode="nearest")
+    rock_share = np.clip(surface[None, :] - rows, 0.0, 1.0) * np.clip(rows + 1.0 - base[None, :], 0.0, 1.0)
+    rock = rock_share >= 0.5
+    water_px = ~rock & (rows + 0.5 >= surface[None, :])
+    basement_px = ~rock & ~water_px
     solid &= rock
     _, (ii, jj) = ndi.distance_transform_edt(~solid, return_indices=True)
-    owner = np.where(rock, owner[ii, jj], -1)
+    nearest_owner = owner[ii, jj]
+    owner = np.where(rock, nearest_owner, -1)
+    other = np.zeros((ny, nx), np.int64)
+    weight = np.zeros((ny, nx))
     if smooth_m is None:
-        medium = np.where(rock, layer[np.maximum(owner, 0)], BASEMENT_CODE)
+        nearest = layer[np.maximum(nearest_owner, 0)]
     else:
         painted = np.where(solid, layer[np.maximum(grid.owner, 0)].astype(np.float64), np.nan)
-        smooth = np.nan_to_num(smooth_image(painted, smooth_m / pixel_m, rock))
-        present = np.unique(layer[use])
-        pos = np.clip(np.searchsorted(present, smooth), 1, present.size - 1) if present.size > 1 else None
-        if pos is None:
-            nearest = np.full(smooth.shape, present[0])
-        else:
-            below, above = present[pos - 1], present[pos]
-            nearest = np.where(smooth - below <= above - smooth, below, above)
-        medium = np.where(rock, nearest, BASEMENT_CODE)
+        smooth = np.nan_to_num(smooth_image(painted, smooth_m / pixel_m, rock_share > 0))
+        nearest, other, weight = _contour_blend(smooth, np.unique(layer[use]))
+    medium = np.where(rock, nearest, np.where(water_px, WATER_CODE, BASEMENT_CODE))
+    weight = np.where(rock, weight, 0.0)
+    # a pixel the smoothed surface or base crosses: the medium across it takes its share
+    edge = (rock_share > 0.0) & (rock_share < 1.0)
+    far = np.where(rows + 1.0 > surface[None, :], WATER_CODE, BASEMENT_CODE)
+    other = np.where(edge, np.where(rock, far, nearest), other)
+    weight = np.where(edge, np.where(rock, 1.0 - rock_share, rock_share), weight)
     medium = medium.astype(np.int32)
-    medium[water_px] = WATER_CODE
     xs, ys = grid.to_xy(np.arange(ny), np.arange(nx))
     flip = slice(None, None, -1)
-    return xs, ys[flip], owner[flip], medium[flip]
+    return xs, ys[flip], owner[flip], medium[flip], other[flip].astype(np.int32), weight[flip]
 
 
-def properties_of(medium, owner, table, scale_vp=None, scale_rho=None):
-    """(vp, density) images: each pixel's layer's from ``table`` (water, basement around the model),
-    times its element's damage ratios ``scale_vp``, ``scale_rho`` (one per element) where given."""
-    vp = np.empty(medium.shape)
-    rho = np.empty(medium.shape)
-    rock = medium > BASEMENT_CODE
-    if rock.any():
-        vp[rock], rho[rock] = table.element_values(medium[rock])
-    for code, (v, d) in ((WATER_CODE, table.water), (BASEMENT_CODE, table.basement)):
-        vp[medium == code], rho[medium == code] = v, d
+def properties_of(medium, owner, table, scale_vp=None, scale_rho=None, other=None, weight=None):
+    """(vp, density) images: each pixel's medium's from ``table`` (its layer's; water, basement around
+    the model), blended with ``other``'s by ``weight`` where given, times its element's damage ratios
+    ``scale_vp``, ``scale_rho`` (one per element) where given."""
+
+    def lookup(codes):
+        vp = np.empty(codes.shape)
+        rho = np.empty(codes.shape)
+        rock = codes > BASEMENT_CODE
+        if rock.any():
+            vp[rock], rho[rock] = table.element_values(codes[rock])
+        for code, (v, d) in ((WATER_CODE, table.water), (BASEMENT_CODE, table.basement)):
+            vp[codes == code], rho[codes == code] = v, d
+        return vp, rho
+
+    vp, rho = lookup(medium)
+    if other is not None and weight is not None and np.any(weight > 0):
+        blend = weight > 0
+        v2, r2 = lookup(other[blend])
+        w = weight[blend]
+        vp[blend] = (1.0 - w) * vp[blend] + w * v2
+        rho[blend] = (1.0 - w) * rho[blend] + w * r2
     for img, scale in ((vp, scale_vp), (rho, scale_rho)):
         if scale is not None:
             inside = owner >= 0
