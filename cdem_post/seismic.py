@@ -216,8 +216,14 @@ def training_set(items, out, patch: tuple[int, int] | None = None, attrs: dict |
     Every section must share one pixel. Returns {"path", "samples", "shape"}.
     """
     import shutil
+    import warnings
 
-    import xarray as xr
+    try:
+        import xarray as xr
+        import zarr  # noqa: F401  (xarray's zarr backend)
+    except ImportError:
+        raise CdemInputError("a training set is written with xarray and zarr, which are not installed: "
+                             "pip install 'cdem-toolkit[seismic]'") from None
 
     items = list(items)
     if not items:
@@ -253,12 +259,14 @@ def training_set(items, out, patch: tuple[int, int] | None = None, attrs: dict |
                 for name in _DATASET_VARIABLES}
         coords = {k: ("sample", np.array([p[1][k] for p in pending])) for k in pending[0][1]}
         ds = xr.Dataset(data, coords=coords, attrs=info)
-        if not written:
-            ds.to_zarr(tmp, mode="w", encoding={name: {"chunks": (1, *shape)} for name in _DATASET_VARIABLES},
-                       consolidated=True)
-            written = True
-        else:
-            ds.to_zarr(tmp, append_dim="sample", consolidated=True)
+        with warnings.catch_warnings():  # zarr 3's notice that consolidated metadata is its extension
+            warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
+            if not written:
+                ds.to_zarr(tmp, mode="w", encoding={name: {"chunks": (1, *shape)} for name in _DATASET_VARIABLES},
+                           consolidated=True)
+                written = True
+            else:
+                ds.to_zarr(tmp, append_dim="sample", consolidated=True)
         pending = []
 
     try:

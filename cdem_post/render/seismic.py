@@ -30,8 +30,8 @@ def title(section, run_name: str = "") -> str:
     s = section.settings
     how = f"PSF, max angle {s.max_angle_deg:g}°" if s.method == "psf" else "1-D convolution"
     head = f"{run_name}: " if run_name else ""
-    return (f"{head}increment {section.number}, displacement {section.displacement_m:.0f} m — {s.wavelet.label}, "
-            f"{how}, {section.pixel_m:g} m pixels")
+    moved = "" if not np.isfinite(section.displacement_m) else f", displacement {section.displacement_m:.0f} m"
+    return f"{head}increment {section.number}{moved} — {s.wavelet.label}, {how}, {section.pixel_m:g} m pixels"
 
 
 def draw_section(ax, section, cmap: str = "gray", clip: float | None = None):

@@ -282,7 +282,7 @@ def section(run: Run, current=-1, settings: SeismicSettings | None = None, struc
             lines = [g[["x_m", "y_m"]].to_numpy() for _, g in groups]
             horizon = lb.rasterise(lines, [h for h, _ in groups.groups.keys()], x_m, y_m, pixel).astype(np.int16)
     labels.update(fault_id=faults_id, fault_mask=(faults_id > 0).astype(np.uint8), horizon=horizon)
-    return Section(i, int(inc.number), float(inc.displacement), x_m, y_m, float(pixel), amp.astype(np.float32),
+    return Section(i, int(inc.number), float("nan") if inc.displacement is None else float(inc.displacement), x_m, y_m, float(pixel), amp.astype(np.float32),
                    refl.astype(np.float32), vp_img.astype(np.float32), rho_img.astype(np.float32), labels,
                    replace(settings, pixel_m=float(pixel)), table, background)
 

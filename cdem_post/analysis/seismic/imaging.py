@@ -18,8 +18,8 @@ are (rows, columns) with row 0 at the top (the shallowest) and one column per tr
 - **psf** (2-D): the reflectivity convolved with a point-spread function, the image of a point
   scatterer in a medium of one background velocity v illuminated from the surface within
   ``max_angle`` of the vertical (Lecomte 2008; Lecomte et al. 2015). In the wavenumber domain it is
-  the wavelet's spectrum at ``f = |k| v / 2`` where the wavenumber's angle from the vertical is at
-  most ``max_angle`` (tapered to 0 over the next ``taper`` degrees), zero elsewhere: reflectors
+  the wavelet's spectrum at ``f = |k| v / 2`` where the wavenumber's angle from the vertical is below
+  ``max_angle`` (tapered from 1 at ``max_angle − taper`` to 0 at ``max_angle``, taper 5°), zero beyond: reflectors
   dipping more than ``max_angle`` are not imaged, the lateral resolution is finite, and fault
   terminations blur as in a survey. Its scale is that of the convolution, so a flat reflector has the
   same amplitude in both.
@@ -212,8 +212,10 @@ def psf_spectrum(shape, pixel_m: float, velocity_m_s: float, wavelet: Wavelet, m
     kx = sfft.rfftfreq(nx, pixel_m)[None, :]
     k = np.hypot(kx, kz)
     angle = np.degrees(np.arctan2(np.abs(kx), np.abs(kz)))
-    lo, hi = float(max_angle_deg), float(max_angle_deg) + taper_deg
-    weight = np.where(angle <= lo, 1.0, np.where(angle >= hi, 0.0, 0.5 * (1.0 + np.cos(np.pi * (angle - lo) / taper_deg))))
+    hi = float(max_angle_deg)
+    taper = min(taper_deg, 0.5 * hi)
+    lo = hi - taper
+    weight = np.where(angle <= lo, 1.0, np.where(angle >= hi, 0.0, 0.5 * (1.0 + np.cos(np.pi * (angle - lo) / taper))))
     m = (velocity_m_s / (2.0 * pixel_m)) * wavelet.spectrum(k * velocity_m_s / 2.0) * weight
     return m * np.exp(-2j * np.pi * kz * shift_px * pixel_m)
 
