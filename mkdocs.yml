@@ -22,6 +22,7 @@ nav:
       - How robust is my fault?: tutorials/05-how-robust-is-my-fault.ipynb
   - Measuring structures: STRUCTURE.md
   - Ensembles over seeds: ENSEMBLES.md
+  - Synthetic seismic: SEISMIC.md
   - The run folder: FORMAT.md
   - Validation: VALIDATION.md
   - Architecture: architecture.md
@@ -32,6 +33,7 @@ nav:
       - Analyses: api/analysis.md
       - Structures: api/structure.md
       - Ensembles: api/ensembles.md
+      - Seismic: api/seismic.md
       - Rendering and exports: api/render.md
       - Jupyter: api/notebook.md
       - The engine: api/engine.md

@@ -89,7 +89,7 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
         if analysis == "report":
             jobs.append((r, None))
         else:
-            jobs += [(r, i) for i in parse_increments(increments, len(res.run))]
+            jobs += [(r, i) for i in sorted(set(parse_increments(increments, len(res.run))))]
     if analysis == "seismic":
         from dataclasses import replace
 

@@ -37,19 +37,24 @@ def resolve_index(run: Run, index, what: str = "increment") -> int:
 
 
 def parse_increments(spec: str | None, n: int) -> list[int]:
-    """'last' (default), 'all', '3,7,last', a range 'A-B' (inclusive) or a slice 'start:stop:step' →
-    increment indices (0-based; negative ones count from the end)."""
+    """'last' (default), 'all', '3,7,last', a range 'A-B' (inclusive), a slice 'start:stop:step', or a
+    comma list of these ('20::10,last') → increment indices (0-based; negative ones count from the end)."""
     spec = (spec or "last").strip().lower()
     if spec == "all":
         return list(range(n))
-    if ":" in spec:
-        parts = [int(x) if x else None for x in spec.split(":")]
-        if len(parts) > 3:
-            raise CdemInputError(f"--increments {spec!r}: a slice is start:stop[:step]")
-        return list(range(n))[slice(*parts)]
     out = []
     for tok in spec.split(","):
         tok = tok.strip()
+        if ":" in tok:
+            try:
+                parts = [int(x) if x.strip() else None for x in tok.split(":")]
+            except ValueError:
+                parts = []
+            if not 2 <= len(parts) <= 3:
+                raise CdemInputError(f"--increments {spec!r}: a slice is start:stop[:step] of whole numbers (leave "
+                                     "stop out for the end: 20::10)")
+            out.extend(list(range(n))[slice(*parts)])
+            continue
         if tok == "last":
             out.append(n - 1)
             continue

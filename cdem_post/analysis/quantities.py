@@ -85,13 +85,11 @@ def _uplift(run, i, reference, lag):
 
 def _strain_column(column: str):
     """γmax and the dilatation come from the light kernel; the other columns from the full one."""
-    from cdem_post.analysis.strain import LIGHT
 
     def compute(run, i, reference, lag):
-        from cdem_post.analysis.strain import strain_arrays
+        from cdem_post.analysis.strain import strain_values
 
-        _, _, out = strain_arrays(run, i, reference, lag=lag, fields=(column,) if column in LIGHT else None)
-        return {column: np.where(out["well_conditioned"], out[column], np.nan)}
+        return {column: strain_values(run, i, column, reference, lag)}
 
     return compute
 

@@ -470,6 +470,13 @@ def _fit_flags(condition, jacobian, max_condition):
     return valid, well
 
 
+def strain_values(run: Run, current: int, column: str, reference="total", lag: int = DEFAULT_LAG) -> np.ndarray:
+    """One strain column (γmax, the dilatation, the rotation, ...) of every element of increment
+    ``current``, NaN where its fit is ill-conditioned (the light kernel for :data:`LIGHT` columns)."""
+    _, _, out = strain_arrays(run, current, reference, lag=lag, fields=(column,) if column in LIGHT else None)
+    return np.where(out["well_conditioned"], out[column], np.nan)
+
+
 def strain(run: Run, current=-1, reference="total", frame: str = "eulerian", cutoff_m: float | None = None,
            include_walls: bool = False, max_condition: float = DEFAULT_MAX_CONDITION, lag: int = DEFAULT_LAG) -> pd.DataFrame:
     """Strain of every element of increment ``current`` (see :func:`strain_arrays` and the module doc).

@@ -260,3 +260,14 @@ def test_biaxial_calibration_with_the_confining_pressure_as_sigma_3(tmp_path):
     assert fit.friction_angle_deg == pytest.approx(30.0, rel=1e-5)
     with pytest.raises(CdemInputError, match="measured"):
         biaxial_calibration(runs, sigma_3="guess")
+
+
+def test_increment_selections_mix_slices_lists_and_ranges():
+    from cdem_post.analysis.displacement import parse_increments
+
+    assert parse_increments("2:10:2", 20) == [2, 4, 6, 8]
+    assert parse_increments("20::30,last", 92) == [20, 50, 80, 91]
+    assert parse_increments("1-3,last", 10) == [1, 2, 3, 9]
+    for bad in ("20:last:10", "1:2:3:4", "two"):
+        with pytest.raises(CdemInputError, match="--increments"):
+            parse_increments(bad, 92)

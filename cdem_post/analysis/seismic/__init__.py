@@ -27,6 +27,7 @@ from cdem_post.analysis.displacement import parse_increments, resolve_index
 from cdem_post.analysis.seismic import imaging, labels as lb
 from cdem_post.analysis.seismic.properties import DAMAGES, PropertyTable, damaged, default_table, read_table
 from cdem_post.analysis.seismic.wavelets import WAVELETS, Wavelet
+from cdem_post.analysis.strain import strain_values
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
 
@@ -202,13 +203,11 @@ def pixel_for(run: Run, current=-1, settings: SeismicSettings | None = None) -> 
     inc = run[i]
     free = inc.present & ~inc.is_wall
     vp = np.ones(len(inc))
-    vp[free], rho = settings.table_for(run, inc.layer[free]).element_values(inc.layer[free])
+    vp[free] = settings.table_for(run, inc.layer[free]).element_values(inc.layer[free])[0]
     scale = None
     if settings.damage != "none":
-        from cdem_post.analysis.quantities import values
-
-        d = {"dilatation": values(run, i, "dilatation")} if settings.damage == "dilatation" else \
-            {"gamma_max": values(run, i, "gamma_max")}
+        column = "dilatation" if settings.damage == "dilatation" else "gamma_max"
+        d = {column: strain_values(run, i, column)}
         scale = damaged(vp, np.ones(len(inc)), settings.damage, settings.damage_factor, **d)[0] / vp
     return _default_pixel_of(inc, free, vp, scale, settings.wavelet)
 
@@ -245,13 +244,9 @@ def section(run: Run, current=-1, settings: SeismicSettings | None = None, struc
     vp0[free], rho0[free] = table.element_values(layer[free], f"{run.path} increment {inc.number}")
     gamma = scale_vp = scale_rho = None
     if settings.damage != "none" or structure is not None:
-        from cdem_post.analysis.quantities import values
-
-        gamma = values(run, i, "gamma_max")
+        gamma = strain_values(run, i, "gamma_max")
     if settings.damage != "none":
-        from cdem_post.analysis.quantities import values
-
-        strain = values(run, i, "dilatation") if settings.damage == "dilatation" else None
+        strain = strain_values(run, i, "dilatation") if settings.damage == "dilatation" else None
         vp, rho = damaged(vp0, rho0, settings.damage, settings.damage_factor, dilatation=strain, gamma_max=gamma)
         scale_vp, scale_rho = vp / vp0, rho / rho0
     wave = settings.wavelet

@@ -100,7 +100,6 @@ def layer_grid(x, y, radius, use, layer, pixel_m: float, top_m: float, bottom_m:
     rock_share = np.clip(surface[None, :] - rows, 0.0, 1.0) * np.clip(rows + 1.0 - base[None, :], 0.0, 1.0)
     rock = rock_share >= 0.5
     water_px = ~rock & (rows + 0.5 >= surface[None, :])
-    basement_px = ~rock & ~water_px
     solid &= rock
     _, (ii, jj) = ndi.distance_transform_edt(~solid, return_indices=True)
     nearest_owner = owner[ii, jj]

@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 from scipy import ndimage as ndi
 
-from cdem_post.analysis.quantities import values
+from cdem_post.analysis.strain import strain_values
 from cdem_post.analysis.slip import neighbour_slip
 from cdem_post.run import Run
 
@@ -158,6 +158,6 @@ def localisation(run: Run, current: int, reference: int, cap: float, exposed) ->
     γmax (where its fit is well conditioned) and the neighbour strain (the largest displacement jump to
     a reference neighbour over their distance, :mod:`cdem_post.analysis.slip`) where the element is not
     ``exposed`` (on the model's outline: a scarp's face left its neighbours behind), capped at ``cap``."""
-    gamma = values(run, current, "gamma_max", reference)
+    gamma = strain_values(run, current, "gamma_max", reference)
     jump = np.where(exposed, np.nan, neighbour_slip(run, current, reference)["neighbour_strain"])
     return np.minimum(np.fmax(gamma, jump), cap)
