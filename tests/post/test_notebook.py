@@ -69,3 +69,14 @@ def test_show_draws_every_present_element_at_its_true_radius(sample):
 def test_show_needs_a_run():
     with pytest.raises(cdem_post.CdemInputError):
         cdem_post.show()
+
+
+def test_show_colours_by_the_seismic_section(sample):
+    from cdem_post.analysis.quantities import values
+
+    viewer = cdem_post.show(sample, colors=("layer", "seismic"), max_increments=2)
+    assert set(viewer.frames[0]) == {"layer", "seismic"}
+    last = viewer.frames[0]["seismic"][-1]
+    inc = sample[-1]
+    expected = values(sample, -1, "seismic")[inc.present]
+    np.testing.assert_allclose(np.asarray(last.data["value"], dtype=float), expected, rtol=1e-5, equal_nan=True)
