@@ -74,7 +74,7 @@ LAYERS = [
     ("analysis", ("cdem_post.analysis",)),
     ("rendering", ("cdem_post.render",)),
     ("outputs", ("cdem_post.export", "cdem_post.watch", "cdem_post.summary", "cdem_post.report", "cdem_post.batch",
-                 "cdem_post.ensembles")),
+                 "cdem_post.ensembles", "cdem_post.seismic")),
     ("pages", ("cdem_post.serve", "cdem_post.notebook", "cdem_post.view")),
     ("commands", ("cdem_post.cli",)),
 ]
