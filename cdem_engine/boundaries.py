@@ -80,6 +80,23 @@ class Boundary:
         self.side("left", -self.rw)
         self.side("right", W + self.rw)
 
+    def largest_drop_m(self, moving_s: float) -> float:
+        """How far down a lateral wall goes at most in ``moving_s`` seconds of boundary motion: its
+        group's downward speed times that time, or the boundary speed times it for walls that
+        follow a path chunk by chunk (a non-planar fault)."""
+        if self.updates_between_chunks:
+            return self.derived.boundary_velocity_m_per_s * moving_s
+        return max([max(-g.velocity[1], 0.0) * moving_s for g in self.groups if not g.is_base] + [0.0])
+
+    def raise_walls(self, top_m: float) -> None:
+        """Rebuild the walls with their tops at ``top_m`` at least (syn-tectonic sedimentation fills
+        to sea level: a wall lower than the sediments beside it would let them spill out of the box)."""
+        if top_m <= self.top:
+            return
+        self.top = float(top_m)
+        self.groups = []
+        self.build(self.derived.width_m, self.derived.height_m)
+
     @property
     def group_names(self) -> list[str]:
         return [g.name for g in self.groups]

@@ -45,7 +45,7 @@ from cdem_engine import kernels
 from cdem_engine.assembly import layers_of, packed_assembly, stratigraphy, write_assembly
 from cdem_engine.boundaries import make_boundary
 from cdem_engine.constants import Derived, contact_material, derive
-from cdem_engine.processes import (SEDIMENT_INCREMENTS, UPDATE_CHUNK, LostElements, Sedimentation, cement,
+from cdem_engine.processes import (SEA_LEVEL_FACTORS, SEDIMENT_INCREMENTS, UPDATE_CHUNK, LostElements, Sedimentation, cement,
                                    chunk_operations)
 from cdem_engine.runtime import Parameters, format_runtime
 from cdem_engine.state import State
@@ -108,6 +108,12 @@ class Simulation:
                                      f"not boundary = {p.boundary}")
             self.sedimentation = Sedimentation(p, d, self.steps_per_increment, self.deform_total)
             settling = self.sedimentation.events_total * self.sedimentation.settle_steps
+            # the walls stand above the highest sea level where they have moved down most (a hanging
+            # wall's side), so no growth stratum spills over them
+            sea_rise_m = d.boundary_velocity_m_per_s * d.dt_s * (self.deform_total + settling) \
+                * SEA_LEVEL_FACTORS[p.sea_level_rise]
+            self.boundary.raise_walls(d.height_m + sea_rise_m + self.boundary.largest_drop_m(self.deform_total * d.dt_s)
+                                      + 2 * d.max_radius_m)
         self.steps_run = E + self.deform_total + settling
 
     def deform_steps(self, step: int | None = None) -> int:

@@ -112,3 +112,22 @@ def test_growth_run_resumes_identically(growth_run, tmp_path):
     names = sorted(f for f in os.listdir(full) if f.startswith("modelresults"))
     for name in names:
         assert filecmp.cmp(full / name, folder / name, shallow=False), name
+
+
+def test_the_walls_stand_above_sea_level_where_the_hanging_wall_dropped(growth_run):
+    """Growth strata fill to sea level: a lateral wall that moves down with the hanging wall must
+    still stand above it at the end, or the sediments beside it spill out of the box (the Fig. 11A
+    ensemble lost 171-411 elements so before the walls were raised for sedimentation)."""
+    sim, folder = growth_run
+    last = cdem_post.open(folder, use_store=False)[-1]
+    wall, free = last.is_wall & last.present, last.present & ~last.is_wall
+    sea = sim.sedimentation.sea_level(sim.step)
+    for side in (last.x[wall].min(), last.x[wall].max()):
+        column = wall & (np.abs(last.x - side) < 0.5 * last.radius[wall].min())
+        assert last.y[column].max() >= sea
+    first = cdem_post.open(folder, use_store=False)[0]
+    top = lambda inc: inc.y[inc.is_wall & (np.abs(inc.x - inc.x[inc.is_wall].max()) < 1.0)].max()  # noqa: E731
+    drop = top(first) - top(last)
+    assert drop > 2 * sim.derived.max_radius_m  # the right wall went down with the hanging wall, and a wall
+    assert sim.derived.height_m + 2 * sim.derived.max_radius_m - drop < sea  # of the assembly's height would be under
+    assert (last.x[free] > last.x[wall].min()).all() and (last.x[free] < last.x[wall].max()).all()

@@ -485,7 +485,10 @@ def test_the_faults_toggle_draws_the_measured_traces(served, browser):
     page = open_page(browser, server)
     select_rows(page, "normal-fault")
     page.get_by_role("button", name="faults").click()
-    page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('faults-0').data.xs.length > 0", timeout=60_000)
+    # the traces and their labels are two models the server updates one after the other
+    page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('faults-0').data.xs.length > 0 && "
+                           "Bokeh.documents[0].get_model_by_name('fault-labels-0').data.text.length > 0",
+                           timeout=60_000)
     labels = page.evaluate("() => Bokeh.documents[0].get_model_by_name('fault-labels-0').data.text")
     assert labels and all(t.startswith("F") and "°" in t for t in labels)
     # the hover reads each measure with its spread
