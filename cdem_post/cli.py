@@ -356,8 +356,8 @@ def declare_seismic(sp) -> None:
     p.add_argument("--out", required=True, help="folder for the files (created)")
     p.add_argument("--cmap", choices=("gray", "rwb"), default="gray", help="the picture's colours: grey "
                    "(default) or red-white-blue")
-    p.add_argument("--no-labels", action="store_true", help="no structure analysis: labels without faults and "
-                   "horizons (faster)")
+    p.add_argument("--no-labels", action="store_true", help="no structure analysis nor strain: the labels hold "
+                   "the layers only, no faults, horizons or gamma max (faster)")
     p.add_argument("--no-segy", action="store_true", help="do not write SEG-Y files")
     add_seismic_options(p)
     command.progress_option(p)
