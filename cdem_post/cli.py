@@ -308,6 +308,8 @@ def add_seismic_options(p) -> None:
                         "a 2-D point-spread function (lateral resolution, dip-limited illumination)")
     g.add_argument("--max-angle", type=float, default=45.0,
                    help="the PSF's maximum illumination angle from the vertical (degrees, default 45)")
+    g.add_argument("--background-velocity", type=float,
+                   help="the PSF's velocity (m/s; default the median velocity of the model's pixels)")
     g.add_argument("--pixel", type=float, help="pixel and depth sample (m); default: Nyquist for the wavelet in "
                    "the slowest rock, at most half the smallest radius")
     g.add_argument("--layers", choices=("smoothed", "elements"), default="smoothed",
@@ -338,7 +340,8 @@ def seismic_settings(args):
         raise CdemInputError("--wavelet ormsby needs --ormsby f1,f2,f3,f4 (Hz), e.g. --ormsby 5,10,40,60")
     wavelet = Wavelet(args.wavelet, args.frequency, corners)
     return SeismicSettings(wavelet, args.method, args.max_angle, args.pixel, args.properties, args.damage,
-                           args.damage_factor, args.noise, args.seed, args.water, args.fault_width, layers=args.layers)
+                           args.damage_factor, args.noise, args.seed, args.water, args.fault_width,
+                           args.background_velocity, layers=args.layers)
 
 
 @command

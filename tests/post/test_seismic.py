@@ -227,6 +227,8 @@ def test_seismic_command_errors_are_one_line(tmp_path, capsys):
     assert "--ormsby f1,f2,f3,f4" in capsys.readouterr().err
     assert main(["seismic", run, "--max-angle", "0", "--out", str(tmp_path / "o")]) == 2
     assert "--max-angle" in capsys.readouterr().err
+    assert main(["seismic", run, "--method", "psf", "--background-velocity", "-1", "--out", str(tmp_path / "o")]) == 2
+    assert "--background-velocity -1" in capsys.readouterr().err
     bad = tmp_path / "p.csv"
     bad.write_text("layer,vp_m_s,density_kg_m3\n1-20,3000,2400\n")
     assert main(["seismic", run, "--properties", str(bad), "--no-labels", "--out", str(tmp_path / "o")]) == 2

@@ -109,8 +109,8 @@ class SeismicSettings:
         for name in ("pixel_m", "water_m", "fault_width_m", "background_velocity_m_s", "noise"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v > 0):
-                raise CdemInputError(f"--{name.removesuffix('_m').removesuffix('_m_s').replace('_', '-')} {v}: "
-                                     "expected a number above 0")
+                option = name.removesuffix("_m_s").removesuffix("_m").replace("_", "-")
+                raise CdemInputError(f"--{option} {v}: expected a number above 0")
         if self.damage not in DAMAGES:
             raise CdemInputError(f"--damage {self.damage!r}: expected one of {', '.join(DAMAGES)}")
 
