@@ -20,6 +20,7 @@ nav:
       - Watch a running model: tutorials/03-watch-a-running-model.ipynb
       - Measure the structures: tutorials/04-measure-the-structures.ipynb
       - How robust is my fault?: tutorials/05-how-robust-is-my-fault.ipynb
+      - Synthetic seismic: tutorials/06-synthetic-seismic.ipynb
   - Measuring structures: STRUCTURE.md
   - Ensembles over seeds: ENSEMBLES.md
   - Synthetic seismic: SEISMIC.md

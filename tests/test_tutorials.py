@@ -59,9 +59,17 @@ def _check_05(out: str) -> None:
     assert "3 v 3: two-sided p = 0.10, one-sided p = 0.05" in out
 
 
+def _check_06(out: str) -> None:
+    traces, samples, faults, horizons = map(int, re.search(r"(\d+) traces of (\d+) samples at [\d.]+ m; (\d+) fault\(s\) "
+                                                           r"labelled, (\d+) horizons", out).groups())
+    assert traces > 500 and samples > 300 and faults >= 1 and horizons >= 20
+    assert _value(re.search(rf"horizon pixels' \|amplitude\| is {NUMBER} times", out).group(1)) > 2
+    assert "the same as the .npy: True" in out
+
+
 CHECKS = {"01-read-a-cdem2d-run": _check_01, "02-calibrate-a-material": _check_02,
           "03-watch-a-running-model": _check_03, "04-measure-the-structures": _check_04,
-          "05-how-robust-is-my-fault": _check_05}
+          "05-how-robust-is-my-fault": _check_05, "06-synthetic-seismic": _check_06}
 
 
 def _printed(nb) -> str:
@@ -83,5 +91,5 @@ def test_tutorial_runs(path):
     CHECKS[path.stem](_printed(nb))
 
 
-def test_there_are_the_five_tutorials():
+def test_there_are_the_six_tutorials():
     assert [p.stem for p in NOTEBOOKS] == list(CHECKS)
