@@ -26,8 +26,9 @@ from cdem_post.shared.runfolder import find_runs
 ANALYSES = (*defaults.TABLES, "report", "seismic")  # a per-element table, a report, or seismic sections
 
 
-def analysis_task(run_path: str, analysis: str, index: int | None, reference="total") -> str:
-    """One batch task: compute and write one analysis of one increment (or a report)."""
+def analysis_task(run_path: str, analysis: str, index: int | None, reference="total", settings=None):
+    """One batch task: compute and write one analysis of one increment (or a report, or a seismic
+    section with ``settings``, :func:`seismic_task`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -39,7 +40,7 @@ def analysis_task(run_path: str, analysis: str, index: int | None, reference="to
     use_threads(1)  # a worker of make_client's cluster runs one task at a time on one core
     run = open_run(run_path)
     if analysis == "seismic":
-        return seismic_task(run, index, reference)
+        return seismic_task(run, index, settings)
     if analysis == "report":
         from cdem_post.report import make_report
 
@@ -62,9 +63,9 @@ def seismic_task(run, index: int, settings) -> dict:
     folder = os.path.join(str(run.path), "seismic")
     os.makedirs(folder, exist_ok=True)
     paths = write_section(s, folder, os.path.basename(os.path.normpath(str(run.path))))
-    by_suffix = {os.path.basename(p).split("_")[0] + os.path.splitext(p)[1]: p for p in paths}
     return {"run": str(run.path), "number": s.number, "displacement_m": s.displacement_m, "paths": paths,
-            "npy": by_suffix["seismic.npy"], "npz": by_suffix["labels.npz"]}
+            "npy": os.path.abspath(os.path.join(folder, f"seismic_{s.number}.npy")),
+            "npz": os.path.abspath(os.path.join(folder, f"labels_{s.number}.npz"))}
 
 
 def run_batch(paths, analysis: str, increments: str | None = None, reference="total", scheduler: str | None = None,
@@ -99,7 +100,6 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
         seismic = seismic or SeismicSettings()
         if dataset is not None and seismic.pixel_m is None:  # one pixel for every sample
             seismic = replace(seismic, pixel_m=min(pixel_for(open_run(r), -1, seismic) for r in runs))
-        reference = seismic
     from cdem_post.shared.cluster import close_client, make_client
 
     own = client is None
@@ -107,7 +107,7 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
         client = make_client(scheduler, workers, 1)
     rows = []
     try:
-        futures = {client.submit(analysis_task, r, analysis, i, reference, pure=False): (r, i) for r, i in jobs}
+        futures = {client.submit(analysis_task, r, analysis, i, reference, seismic, pure=False): (r, i) for r, i in jobs}
         for fut in tracked(as_completed(futures), len(futures), analysis, "task", progress):
             r, i = futures[fut]
             rows.append({"run": r, "increment": i, "output": fut.result()})

@@ -28,7 +28,7 @@ import numpy as np
 
 from cdem_post.analysis.seismic import Section, SeismicSettings, seismic
 from cdem_post.errors import CdemInputError
-from cdem_post.shared.files import atomic_write
+from cdem_post.shared.files import atomic_path, atomic_write
 from cdem_post.shared.version import __version__
 
 #: what the label arrays are called in labels_N.npz and in a training set
@@ -76,30 +76,23 @@ def write_segy(section: Section, path, run_name: str = "") -> str:
     spec.samples = np.arange(nz) * dz_mm / 1000.0
     spec.tracecount = nx
     path = os.path.abspath(os.fspath(path))
-    tmp = _temporary(path)
-    try:
-        with segyio.create(tmp, spec) as f:
-            f.text[0] = segyio.tools.create_text_header(
-                {k + 1: line for k, line in enumerate(text_header(section, run_name).splitlines())})
-            f.bin.update({segyio.BinField.Interval: dz_mm, segyio.BinField.Samples: nz,
-                          segyio.BinField.Format: 5, segyio.BinField.MeasurementSystem: 1,
-                          segyio.BinField.Traces: 1, segyio.BinField.SEGYRevision: 1})
-            xs = np.rint(section.x_m * 100.0).astype(np.int64)
-            elevation = int(round(section.y_m[0] * 100.0))
-            for j in range(nx):
-                f.header[j] = {segyio.TraceField.TRACE_SEQUENCE_LINE: j + 1, segyio.TraceField.TRACE_SEQUENCE_FILE: j + 1,
-                               segyio.TraceField.CDP: j + 1, segyio.TraceField.TraceNumber: j + 1,
-                               segyio.TraceField.CDP_X: int(xs[j]), segyio.TraceField.SourceX: int(xs[j]),
-                               segyio.TraceField.GroupX: int(xs[j]),
-                               segyio.TraceField.SourceGroupScalar: -100, segyio.TraceField.ElevationScalar: -100,
-                               segyio.TraceField.ReceiverGroupElevation: elevation,
-                               segyio.TraceField.TRACE_SAMPLE_COUNT: nz, segyio.TraceField.TRACE_SAMPLE_INTERVAL: dz_mm}
-            f.trace = data
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, segyio.create(tmp, spec) as f:
+        f.text[0] = segyio.tools.create_text_header(
+            {k + 1: line for k, line in enumerate(text_header(section, run_name).splitlines())})
+        f.bin.update({segyio.BinField.Interval: dz_mm, segyio.BinField.Samples: nz,
+                      segyio.BinField.Format: 5, segyio.BinField.MeasurementSystem: 1,
+                      segyio.BinField.Traces: 1, segyio.BinField.SEGYRevision: 1})
+        xs = np.rint(section.x_m * 100.0).astype(np.int64)
+        elevation = int(round(section.y_m[0] * 100.0))
+        for j in range(nx):
+            f.header[j] = {segyio.TraceField.TRACE_SEQUENCE_LINE: j + 1, segyio.TraceField.TRACE_SEQUENCE_FILE: j + 1,
+                           segyio.TraceField.CDP: j + 1, segyio.TraceField.TraceNumber: j + 1,
+                           segyio.TraceField.CDP_X: int(xs[j]), segyio.TraceField.SourceX: int(xs[j]),
+                           segyio.TraceField.GroupX: int(xs[j]),
+                           segyio.TraceField.SourceGroupScalar: -100, segyio.TraceField.ElevationScalar: -100,
+                           segyio.TraceField.ReceiverGroupElevation: elevation,
+                           segyio.TraceField.TRACE_SAMPLE_COUNT: nz, segyio.TraceField.TRACE_SAMPLE_INTERVAL: dz_mm}
+        f.trace = data
     return path
 
 

@@ -76,6 +76,14 @@ def parse_increments(spec: str | None, n: int) -> list[int]:
     return out
 
 
+def selected_indices(run: Run, increment) -> list[int]:
+    """The increments one index or a selection (:func:`parse_increments`) names: sorted 0-based
+    indices, each once."""
+    if isinstance(increment, (int, np.integer)):
+        return [resolve_index(run, int(increment))]
+    return sorted(set(parse_increments(str(increment), len(run))))
+
+
 def resolve_reference(run: Run, current: int, reference="total", lag: int = DEFAULT_LAG) -> int:
     """The index of the reference increment.
 

@@ -9,27 +9,38 @@ from __future__ import annotations
 
 import os
 import tempfile
+from contextlib import contextmanager
 
 from cdem_post.errors import CdemInputError
 
 
-def atomic_write(path: str | os.PathLike, data: bytes | str) -> str:
-    """Write ``data`` to ``path`` via a temporary file and a rename; returns the path."""
+@contextmanager
+def atomic_path(path: str | os.PathLike):
+    """A temporary path beside ``path`` to write to (for writers that take a path, such as segyio);
+    renamed to ``path`` when the block ends, removed if it raises."""
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
-    if isinstance(data, str):
-        data = data.encode("utf-8")
     fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=folder)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
+        yield tmp
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_write(path: str | os.PathLike, data: bytes | str) -> str:
+    """Write ``data`` to ``path`` via a temporary file (fsync) and a rename; returns the path."""
+    path = os.fspath(path)
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
     return path
 
 

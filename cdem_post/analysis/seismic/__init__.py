@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from cdem_post.analysis.displacement import parse_increments, resolve_index
+from cdem_post.analysis.displacement import resolve_index, selected_indices
 from cdem_post.analysis.seismic import imaging, labels as lb
 from cdem_post.analysis.seismic.properties import DAMAGES, PropertyTable, damaged, default_table, read_table
 from cdem_post.analysis.seismic.wavelets import WAVELETS, Wavelet
@@ -193,23 +193,36 @@ def _default_pixel_of(inc, free, vp, scale_vp, wavelet: Wavelet) -> float:
     return default_pixel(wavelet, slowest, float(inc.radius[free].min()))
 
 
+def _elements(run: Run, i: int, settings: SeismicSettings, gamma: bool):
+    """(increment, free, layers, table, vp, density, γmax, vp ratio, density ratio) of increment ``i``'s
+    elements: their layers' undamaged velocity and density (1 for the walls), γmax when ``gamma`` or
+    the damage needs it (else None), and the damage's ratios (None without damage)."""
+    inc = run[i]
+    free = inc.present & ~inc.is_wall
+    if not free.any():
+        raise CdemInputError(f"increment {inc.number} has no free elements to image", run.path)
+    layer = inc.layer.astype(np.int64)
+    table = settings.table_for(run, layer[free])
+    vp0 = np.ones(len(inc))
+    rho0 = np.ones(len(inc))
+    vp0[free], rho0[free] = table.element_values(layer[free], f"{run.path} increment {inc.number}")
+    g = strain_values(run, i, "gamma_max") if gamma or settings.damage == "gamma_max" else None
+    scale_vp = scale_rho = None
+    if settings.damage != "none":
+        strain = strain_values(run, i, "dilatation") if settings.damage == "dilatation" else None
+        vp, rho = damaged(vp0, rho0, settings.damage, settings.damage_factor, dilatation=strain, gamma_max=g)
+        scale_vp, scale_rho = vp / vp0, rho / rho0
+    return inc, free, layer, table, vp0, g, scale_vp, scale_rho
+
+
 def pixel_for(run: Run, current=-1, settings: SeismicSettings | None = None) -> float:
     """The pixel (m) :func:`section` uses for an increment: the settings' ``pixel_m``, or
     :func:`default_pixel` for its slowest (damaged) rock and smallest element."""
     settings = settings or SeismicSettings()
     if settings.pixel_m:
         return float(settings.pixel_m)
-    i = resolve_index(run, current)
-    inc = run[i]
-    free = inc.present & ~inc.is_wall
-    vp = np.ones(len(inc))
-    vp[free] = settings.table_for(run, inc.layer[free]).element_values(inc.layer[free])[0]
-    scale = None
-    if settings.damage != "none":
-        column = "dilatation" if settings.damage == "dilatation" else "gamma_max"
-        d = {column: strain_values(run, i, column)}
-        scale = damaged(vp, np.ones(len(inc)), settings.damage, settings.damage_factor, **d)[0] / vp
-    return _default_pixel_of(inc, free, vp, scale, settings.wavelet)
+    inc, free, _, _, vp0, _, scale_vp, _ = _elements(run, resolve_index(run, current), settings, gamma=False)
+    return _default_pixel_of(inc, free, vp0, scale_vp, settings.wavelet)
 
 
 def image(vp, density, pixel_m: float, settings: SeismicSettings, background_m_s: float, rock=None):
@@ -233,22 +246,8 @@ def section(run: Run, current=-1, settings: SeismicSettings | None = None, struc
     labels (without it those labels are empty)."""
     settings = settings or SeismicSettings()
     i = resolve_index(run, current)
-    inc = run[i]
-    free = inc.present & ~inc.is_wall
-    if not free.any():
-        raise CdemInputError(f"increment {inc.number} has no free elements to image", run.path)
-    layer = inc.layer.astype(np.int64)
-    table = settings.table_for(run, layer[free])
-    vp0 = np.ones(len(inc))
-    rho0 = np.ones(len(inc))
-    vp0[free], rho0[free] = table.element_values(layer[free], f"{run.path} increment {inc.number}")
-    gamma = scale_vp = scale_rho = None
-    if settings.damage != "none" or structure is not None:
-        gamma = strain_values(run, i, "gamma_max")
-    if settings.damage != "none":
-        strain = strain_values(run, i, "dilatation") if settings.damage == "dilatation" else None
-        vp, rho = damaged(vp0, rho0, settings.damage, settings.damage_factor, dilatation=strain, gamma_max=gamma)
-        scale_vp, scale_rho = vp / vp0, rho / rho0
+    inc, free, layer, table, vp0, gamma, scale_vp, scale_rho = _elements(
+        run, i, settings, gamma=structure is not None or settings.damage != "none")
     wave = settings.wavelet
     rmax = float(inc.radius[free].max())
     pixel = settings.pixel_m or _default_pixel_of(inc, free, vp0, scale_vp, wave)
@@ -264,7 +263,7 @@ def section(run: Run, current=-1, settings: SeismicSettings | None = None, struc
     labels = {"layer": medium.astype(np.int16)}
     labels["gamma_max"] = (lb.painted(gamma, owner) if gamma is not None
                            else np.full(owner.shape, np.nan, np.float32))
-    width = settings.fault_width_m or 2.0 * float(inc.radius[free].max())
+    width = settings.fault_width_m or 2.0 * rmax
     faults_id = np.zeros(owner.shape, np.int32)
     horizon = np.zeros(owner.shape, np.int16)
     if structure is not None:
@@ -277,8 +276,8 @@ def section(run: Run, current=-1, settings: SeismicSettings | None = None, struc
             lines = [g[["x_m", "y_m"]].to_numpy() for _, g in groups]
             horizon = lb.rasterise(lines, [h for h, _ in groups.groups.keys()], x_m, y_m, pixel).astype(np.int16)
     labels.update(fault_id=faults_id, fault_mask=(faults_id > 0).astype(np.uint8), horizon=horizon)
-    return Section(i, int(inc.number), float("nan") if inc.displacement is None else float(inc.displacement), x_m, y_m, float(pixel), amp.astype(np.float32),
-                   refl.astype(np.float32), vp_img.astype(np.float32), rho_img.astype(np.float32), labels,
+    moved = float("nan") if inc.displacement is None else float(inc.displacement)
+    return Section(i, int(inc.number), moved, x_m, y_m, float(pixel), amp.astype(np.float32), refl.astype(np.float32), vp_img.astype(np.float32), rho_img.astype(np.float32), labels,
                    replace(settings, pixel_m=float(pixel)), table, background)
 
 
@@ -291,10 +290,7 @@ def seismic(run: Run, increment="last", settings: SeismicSettings | None = None,
 
     if len(run) == 0:
         raise CdemInputError(f"{run.path}: no increments to image")
-    if isinstance(increment, (int, np.integer)):
-        indices = [resolve_index(run, int(increment))]
-    else:
-        indices = sorted(set(parse_increments(str(increment), len(run))))
+    indices = selected_indices(run, increment)
     found = None
     if labels:
         from cdem_post.analysis.structures import structure

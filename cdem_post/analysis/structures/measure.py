@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from scipy import ndimage as ndi
 
-from cdem_post.analysis.displacement import paired_displacements, parse_increments, resolve_index
+from cdem_post.analysis.displacement import paired_displacements, selected_indices
 from cdem_post.analysis.strain import max_radius_of
 from cdem_post.analysis.structures import faults as fl
 from cdem_post.analysis.structures.horizons import horizon_lines, marker_levels, trace_cut
@@ -174,10 +174,7 @@ def structure(run: Run, increment="last", lag: int = DEFAULT_LAG, rules: Structu
         raise CdemInputError(f"lag {lag}: expected at least 1 increment")
     if len(run) == 0:
         raise CdemInputError(f"{run.path}: no increments (is it a run folder, a store or a displacement table?)")
-    if isinstance(increment, (int, np.integer)):
-        indices = [resolve_index(run, int(increment))]
-    else:
-        indices = sorted(set(parse_increments(str(increment), len(run))))
+    indices = selected_indices(run, increment)
     k_total = run.equilibration_increment or 0
     r = max_radius_of(run, run[indices[-1]])
     notes = []
