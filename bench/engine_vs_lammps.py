@@ -40,7 +40,7 @@ sys.path.insert(0, os.path.dirname(HERE))
 
 import cdem_post.shared.threads  # noqa: E402,F401
 from cdem_engine import kernels  # noqa: E402
-from cdem_engine.records import material  # noqa: E402
+from cdem_engine.records import material, walls as walls_record  # noqa: E402
 from cdem_engine.state import State  # noqa: E402
 
 PACKINGS = {"n10k": (20, 34.4), "n40k": (40, 68.8), "n160k": (80, 137.6)}
@@ -126,7 +126,7 @@ def time_ours(disks: np.ndarray, steps: int, width: float) -> float:
     state.rebuild()
     kn = 1.0e4
     frictional = material(kn=kn, ks=2.0 / 7.0 * kn, friction=0.5, breaking_strain=0.01, first_slip=True)
-    walls = (np.array([0.5]), np.array([0.0]), np.zeros(1), np.zeros(1))  # friction, cohesion, velocity
+    walls = walls_record(np.array([0.5]), np.array([0.0]))  # one group at rest: friction, cohesion
     args = (state.elements(), state.contacts(), state.spare(), frictional, walls, (0.0005, 0.0, -10.0, 1e-4),
             state.margin, False)
     kernels.run_steps(10, False, *args)  # compile / warm

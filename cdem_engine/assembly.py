@@ -28,7 +28,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from cdem_engine.constants import DAMPING_PER_RADIUS, KN_PER_RADIUS, RADIUS_FRACTIONS
-from cdem_engine.records import LAW_ADDITIVE, material
+from cdem_engine.records import LAW_ADDITIVE, material, walls as walls_record
 from cdem_post.shared.cells import morton_order
 from cdem_post.shared.runfolder import atomic_write
 from cdem_post.errors import CdemInputError
@@ -141,7 +141,7 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
                   margin=SETTLE_MARGIN * rw)
     state.rebuild()
     frictionless = material(kn=kn, ks=kn, law=LAW_ADDITIVE)  # packing: no friction, no cohesion
-    walls = (np.zeros(1),) * 4  # friction, cohesion and velocity of the one (resting) wall group
+    walls = walls_record(np.zeros(1), np.zeros(1))  # the one wall group: at rest, no friction or cohesion
     motion = (damping, 0.0, -gravity, dt)
     rest = 1e-4 * rw if rest_speed is None else rest_speed
     done, mid = 0, False

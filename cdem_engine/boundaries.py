@@ -34,11 +34,31 @@ from cdem_post.shared.geometry import edge_load
 
 @dataclass
 class WallGroup:
+    """A row of wall elements moving together. ``smooth``: the row acts as its line, a segment of the
+    elements' radius around their centres (rounded at its ends), not as a row of disks with grooves
+    between them (kernels module docstring)."""
+
     name: str
     x: np.ndarray
     y: np.ndarray
     is_base: bool = False
     velocity: tuple[float, float] = (0.0, 0.0)  # during deformation (m/s)
+    smooth: bool = False
+
+    def row(self):
+        """(ux, uy, half, codes): the row's direction (first element to last), half its spacing (m) and
+        each element's ``wall_row`` code; a row of disks (or of one element) has half 0 and codes 0."""
+        from cdem_engine.kernels import ROW_FIRST, ROW_LAST, ROW_PIECE
+
+        codes = np.zeros(self.x.size, np.int8)
+        if not self.smooth or self.x.size < 2:
+            return 0.0, 0.0, 0.0, codes
+        length = float(np.hypot(self.x[-1] - self.x[0], self.y[-1] - self.y[0]))
+        codes[:] = ROW_PIECE
+        codes[0] |= ROW_FIRST
+        codes[-1] |= ROW_LAST
+        return ((self.x[-1] - self.x[0]) / length, (self.y[-1] - self.y[0]) / length,
+                0.5 * length / (self.x.size - 1), codes)
 
 
 @dataclass
@@ -57,6 +77,8 @@ class Boundary:
     updates_between_chunks = False
     #: syn-tectonic sedimentation makes sense with it (a moving boundary in a geological model)
     allows_sedimentation = True
+    #: (fx, fy): the free elements' force on each group (N/m) at the run's last stress step (set by the run)
+    wall_force = None
 
     def __post_init__(self):
         W, H = self.derived.width_m, self.derived.height_m
@@ -67,13 +89,13 @@ class Boundary:
     # -- geometry helpers --------------------------------------------------------------------
     def base(self, name, x0, x1, moving=(0.0, 0.0)):
         x, y = wall_line(x0, -self.rw, x1, -self.rw, self.rw)
-        self.groups.append(WallGroup(name, x, y, True, moving))
+        self.groups.append(WallGroup(name, x, y, True, moving, smooth=self.params.base == "smooth"))
 
     def side(self, name, x, moving=(0.0, 0.0), bottom=None, top=None):
         bottom = self.rw if bottom is None else bottom
         top = self.top if top is None else top
         xs, ys = wall_line(x, bottom, x, top, self.rw)
-        self.groups.append(WallGroup(name, xs, ys, False, moving))
+        self.groups.append(WallGroup(name, xs, ys, False, moving, smooth=self.params.side_walls == "smooth"))
 
     def build(self, W, H):
         self.base("base", -self.rw, W + self.rw)
@@ -102,9 +124,15 @@ class Boundary:
         return [g.name for g in self.groups]
 
     def wall_elements(self):
-        """x, y (m) and group number of every wall element, group after group."""
+        """x, y (m), group number and ``wall_row`` code of every wall element, group after group."""
         return (np.concatenate([g.x for g in self.groups]), np.concatenate([g.y for g in self.groups]),
-                np.concatenate([np.full(g.x.size, k, np.int32) for k, g in enumerate(self.groups)]))
+                np.concatenate([np.full(g.x.size, k, np.int32) for k, g in enumerate(self.groups)]),
+                np.concatenate([g.row()[3] for g in self.groups]))
+
+    def row_shapes(self):
+        """Each group's smooth-row direction and half spacing (ux, uy, half arrays; 0 for rows of disks)."""
+        shapes = np.array([g.row()[:3] for g in self.groups], float).reshape(-1, 3)
+        return shapes[:, 0], shapes[:, 1], shapes[:, 2]
 
     def footwall(self, x, y, r) -> np.ndarray:
         """Which elements of the packed assembly the model leaves out (a sculpted fault's footwall)."""
@@ -341,9 +369,7 @@ class Biaxial(Boundary):
                f"{axial:.6e},{lateral:.6e},{axial * height:.6e},{axial - lateral:.6e}\n")
         header = ("increment,step,time_s,axial_strain,sample_length_m,sample_height_m,confining_pressure_pa,sxx_pa,"
                   "syy_pa,sxy_pa,axial_stress_pa,lateral_stress_pa,axial_load_n_per_m,differential_stress_pa\n")
-        old = open(path).read() if os.path.exists(path) and number > 0 else header
-        keep = [line for line in old.splitlines(True) if line == header or int(line.split(",")[0]) < number]
-        runfolder.atomic_write(path, "".join(keep) + row)
+        runfolder.table_row(path, number, header, row)
 
     def summary(self, total_displacement: float) -> dict:
         return {"boundary_displacement_total_m": None, "axial_strain_total": total_displacement,
@@ -356,9 +382,53 @@ class Biaxial(Boundary):
         self.sample_length0 = float(saved["sample_length0"])
 
 
+class BaseShear(Boundary):
+    """The base-friction test: the assembly, a block, slid along the base by a frame of two walls.
+
+    The left and right walls move together at v along a fixed base (long enough for the whole
+    travel); their feet reach into the base row, as a detachment's walls do, so no element is
+    squeezed out under them. Gravity and the overburden pressure (``overburden_pressure``) press the
+    block on the base. The base's friction (``base_friction``, ``base_cohesion``, ``base``) is what
+    is measured: after each increment a row of base_shear.csv has the free elements' force on the
+    base (N/m; its normal and shear parts) and their ratio, the base's effective friction then
+    (``cdem-engine calibrate-base`` averages it over steady sliding). The frame's walls have the
+    set ``wall_friction``; calibrate-base sets it to 0, so the whole weight rests on the base.
+    """
+
+    records_stress = True  # the wall forces come with the stress
+    allows_sedimentation = False
+
+    def build(self, W, H):
+        v = self.derived.boundary_velocity_m_per_s
+        travel = v * max(self.params.total_time - self.params.equilibration_time, 0.0)
+        self.base("base", -self.rw - W, W + travel + 2 * W + self.rw)
+        self.side("left", -self.rw, (v, 0.0), bottom=-self.rw)
+        self.side("right", W + self.rw, (v, 0.0), bottom=-self.rw)
+
+    def base_force(self):
+        """(shear, normal) force of the free elements on the base (N/m) at the last stress step: shear
+        along the motion, normal pressing down (None before any)."""
+        if self.wall_force is None:
+            return None
+        k = self.group_names.index("base")
+        return float(self.wall_force[0][k]), float(-self.wall_force[1][k])
+
+    def after_increment(self, folder, number, step, state, displacement) -> None:
+        """One row of base_shear.csv (SI units): the force on the base and its ratio."""
+        from cdem_post.shared import runfolder
+
+        path = os.path.join(folder, runfolder.BASE_SHEAR_TABLE)
+        shear, normal = self.base_force() or (0.0, 0.0)
+        ratio = shear / normal if normal > 0 else float("nan")
+        row = (f"{number},{step},{step * self.derived.dt_s:.6f},{displacement:.6f},{normal:.6e},{shear:.6e},"
+               f"{ratio:.6f}\n")
+        header = "increment,step,time_s,displacement_m,normal_force_n_per_m,shear_force_n_per_m,friction_ratio\n"
+        runfolder.table_row(path, number, header, row)
+
+
 BOUNDARY_CLASSES = {"normal-fault": PlanarFault, "reverse-fault": PlanarFault, "caldera": CentralBlock,
                     "piston": CentralBlock, "detachment": Detachment, "repose-collapse": ReposeCollapse,
-                    "biaxial": Biaxial}
+                    "biaxial": Biaxial, "base-shear": BaseShear}
 
 
 def make_boundary(p: Parameters, d: Derived) -> Boundary:

@@ -61,6 +61,10 @@ from cdem_post.shared.cells import cell_list, masked_bounds
 
 FLAG_COHESION = np.int8(1)
 FLAG_BOND = np.int8(2)
+FLAG_LINE = np.int8(4)  # the pair's j is an element of a smooth wall row (set by the list's build)
+ROW_PIECE = np.int8(1)  # e.wall_row: an element of a smooth row
+ROW_FIRST = np.int8(2)  # ... its first element (the row's rounded start)
+ROW_LAST = np.int8(4)  # ... its last element (the row's rounded end)
 _THREAD_BLOCKS = 64  # the parallel loops' share-out: chunks of consecutive elements
 _NEWTON_BLOCKS = 8  # at least; doubled while each block would still hold >= _NEWTON_MIN_SIZE elements
 _NEWTON_MIN_SIZE = 4096
@@ -96,6 +100,12 @@ def newton_block_size(n):
     return max((n + blocks - 1) // blocks, 1)
 
 
+def newton_blocks(n: int) -> int:
+    """How many Newton blocks n elements make (the rows of the wall-force accumulators, records.walls)."""
+    size = newton_block_size(n)
+    return (n + size - 1) // size
+
+
 def listed_twice(nb, nbn, wall) -> bool:
     """Whether a list holds a pair inside a Newton block in the higher element's row too (an old full list)."""
     n, K = nb.shape
@@ -125,10 +135,16 @@ def build_neighbours(e, margin, new, old):
         nbn[:] = 0
         return 0
     rmax = 0.0
+    rrow = 0.0  # the largest element of a smooth row: a row's line reaches one radius beyond its disks
+    row = e.wall_row
     for i in range(n):
         if active[i]:
             rmax = max(rmax, radius[i])
+            if row[i] != 0:
+                rrow = max(rrow, radius[i])
     cell = 2.0 * rmax + margin
+    if rrow > 0.0:
+        cell = max(2.0 * rmax, rmax + 2.0 * rrow) + margin
     nx = max(int((x1 - x0) / cell) + 1, 1)
     ny = max(int((y1 - y0) / cell) + 1, 1)
     start, order = cell_list(x, y, active, x0, y0, cell, nx, ny)
@@ -153,6 +169,9 @@ def build_neighbours(e, margin, new, old):
                         dx = x[j] - x[i]
                         dy = y[j] - y[i]
                         reach = radius[i] + radius[j] + margin
+                        line = wall[j] and row[j] != 0
+                        if line:
+                            reach += radius[j]
                         # near, and neither itself nor a pair that j's row holds (tested on the near
                         # ones only: whether j < i follows no pattern a branch predictor can learn)
                         if dx * dx + dy * dy < reach * reach and j != i and not (first <= j < i and not wall[j]):
@@ -173,12 +192,35 @@ def build_neighbours(e, margin, new, old):
                                             xs[i, count] = old_xs[j, s]
                                             flags[i, count] = old_flags[j, s]
                                             break
+                                if line:
+                                    flags[i, count] |= FLAG_LINE
                             count += 1
             nbn[i] = min(count, K)
             most[b] = max(most[b], count)
             for s in range(nbn[i], K):
                 nb[i, s] = -1
     return most.max()
+
+
+@njit(cache=True, inline="always")
+def _row_separation(code, ux, uy, half, rx, ry):
+    """An element's separation from a smooth row through one of its elements (module docstring).
+
+    ``code`` the row element's ``wall_row``, (ux, uy) the row's direction, ``half`` half its spacing,
+    (rx, ry) the free element's centre minus the row element's. Returns (kind, d, nx, ny): kind 0 the
+    row element acts as a disk (a rounded end of the row, d and n left to the caller), 1 a line
+    contact at distance d with n the unit vector from the free element to the line, 2 not this
+    element's (another element of the row owns the free element, or none does).
+    """
+    t = rx * ux + ry * uy  # along the row, from the row element's centre
+    if (t < 0.0 and (code & ROW_FIRST) != 0) or (t >= 0.0 and (code & ROW_LAST) != 0):
+        return 0, 0.0, 0.0, 0.0
+    if t < -half or t >= half:
+        return 2, 0.0, 0.0, 0.0
+    h = ry * ux - rx * uy  # across it, along the row's normal (-uy, ux)
+    if h >= 0.0:
+        return 1, h, uy, -ux
+    return 1, -h, -uy, ux
 
 
 @njit(cache=True, parallel=True)
@@ -192,16 +234,19 @@ def contact_forces(e, c, material, walls, dt, want_stress):
     docstring) and, when > 0, the cohesion's scaling with the contact's size: an element–element
     contact's cohesion is ``c0 × (ri + rj) × cohesion_per_size`` (1 / (2 R_ref), 1/m; 0: every
     contact has c0).
-    Element–wall contacts take the friction and cohesion of the wall's group (``walls`` = (group_mu,
-    group_c, group_vx, group_vy)). Stress (Pa, compression positive): ``σ = −(1/πr²) Σ f ⊗ l``
-    with l = r n.
+    Element–wall contacts take the friction and cohesion of the wall's group (``walls``, a
+    :class:`cdem_engine.records.Walls`); an element of a smooth row is a piece of the row's line
+    (:func:`_row_separation`). Stress (Pa, compression positive): ``σ = −(1/πr²) Σ f ⊗ l`` with
+    l = r n; with it, the force of the free elements on each wall group (``walls.fx, walls.fy``, a
+    row per Newton block, when the accumulators have the rows).
     """
     kn, ks, mu_ee, c_ee = material.kn, material.ks, material.friction, material.cohesion
     model, r0, first_slip, flexural = material.model, material.breaking_strain, material.first_slip, material.flexural_slip
     law, c_per_size = material.law, material.cohesion_per_size
-    group_mu, group_c = walls[0], walls[1]
+    group_mu, group_c, row_ux, row_uy, row_half = walls.friction, walls.cohesion, walls.ux, walls.uy, walls.half
+    group_fx, group_fy = walls.fx, walls.fy
     x, y, vx, vy, radius, active, wall = e.x, e.y, e.vx, e.vy, e.radius, e.active, e.wall
-    group, layer, mu_scale, strength_scale = e.group, e.layer, e.mu_scale, e.strength_scale
+    group, layer, mu_scale, strength_scale, row = e.group, e.layer, e.mu_scale, e.strength_scale, e.wall_row
     fx, fy, sxx, syy, sxy = e.fx, e.fy, e.sxx, e.syy, e.sxy
     nb, nbn, xs, flags = c.nb, c.nbn, c.xs, c.flags
     n = x.shape[0]
@@ -209,6 +254,10 @@ def contact_forces(e, c, material, walls, dt, want_stress):
     tensile_law = model != MODEL_BONDED and law >= LAW_TENSILE_BOND
     size = newton_block_size(n)
     for b in prange((n + size - 1) // size):
+        on_walls = want_stress and b < group_fx.shape[0]
+        if on_walls:
+            group_fx[b, :] = 0.0
+            group_fy[b, :] = 0.0
         engaged = np.empty(K, np.uint32)
         xs_bits = xs.view(np.uint64)
         lo = np.uint64(b * size)
@@ -238,7 +287,9 @@ def contact_forces(e, c, material, walls, dt, want_stress):
                     R = ri + radius[j]
                     fl = flags[i, s]
                     held = tensile_law & ((fl & FLAG_COHESION) != 0)
-                    on = (model == MODEL_BONDED) | (dx * dx + dy * dy < R * R) | held
+                    # a smooth row's line may touch beyond the disk (within one more radius of its centre)
+                    reach = R + radius[j] * np.float64((fl & FLAG_LINE) != 0)
+                    on = (model == MODEL_BONDED) | (dx * dx + dy * dy < reach * reach) | held
                     keep = _opaque(np.uint64(0) - np.uint64(on))  # all ones if engaged, else 0
                     xs_bits[i, s] &= keep
                     flags[i, s] = fl & (np.int8(~FLAG_COHESION) | np.int8(keep & np.uint64(0xFF)))
@@ -257,9 +308,16 @@ def contact_forces(e, c, material, walls, dt, want_stress):
                         continue
                     nx_ = dx / d
                     ny_ = dy / d
+                    fl = flags[i, s]
+                    if fl & FLAG_LINE:
+                        g = group[j]
+                        kind, dl, nxl, nyl = _row_separation(row[j], row_ux[g], row_uy[g], row_half[g], -dx, -dy)
+                        if kind == 1:
+                            d, nx_, ny_ = dl, nxl, nyl
+                        elif kind == 2:
+                            d = np.inf  # not touching this row element
                     fn = 0.0  # along n: > 0 pulls i towards j
                     ft = 0.0  # along t = (-ny, nx)
-                    fl = flags[i, s]
                     if model == MODEL_BONDED:
                         if fl & FLAG_BOND:
                             r0ij = r0 * min(strength_scale[i], strength_scale[j])
@@ -322,6 +380,9 @@ def contact_forces(e, c, material, walls, dt, want_stress):
                     cfy = fn * ny_ + ft * nx_
                     fxi += cfx
                     fyi += cfy
+                    if on_walls and wall[j]:
+                        group_fx[b, group[j]] -= cfx
+                        group_fy[b, group[j]] -= cfy
                     newton = j >= lo and j < hi and not wall[j]  # j > i in the block: its share of the pair
                     if newton:
                         fx[j] -= cfx
@@ -352,6 +413,35 @@ def contact_forces(e, c, material, walls, dt, want_stress):
                     sxy[i] = 0.0
 
 
+@njit(cache=True)
+def touching_walls(e, c, walls):
+    """(n, K) bool: the slots of free elements' contacts with the elements of wall groups of cohesion > 0
+    that touch now, a smooth row's line as :func:`contact_forces` sees it."""
+    x, y, radius, active, wall, group, row = e.x, e.y, e.radius, e.active, e.wall, e.group, e.wall_row
+    n, K = c.nb.shape
+    out = np.zeros((n, K), np.bool_)
+    for i in range(n):
+        if wall[i] or not active[i]:
+            continue
+        for s in range(c.nbn[i]):
+            j = c.nb[i, s]
+            if not wall[j] or not active[j] or walls.cohesion[group[j]] <= 0.0:
+                continue
+            dx = x[j] - x[i]
+            dy = y[j] - y[i]
+            R = radius[i] + radius[j]
+            d = np.sqrt(dx * dx + dy * dy)
+            if c.flags[i, s] & FLAG_LINE:
+                g = group[j]
+                kind, dl, _, _ = _row_separation(row[j], walls.ux[g], walls.uy[g], walls.half[g], -dx, -dy)
+                if kind == 1:
+                    d = dl
+                elif kind == 2:
+                    continue
+            out[i, s] = d < R
+    return out
+
+
 @njit(cache=True, parallel=True)
 def kick_drift(e, walls, motion, kicks, drift):
     """``kicks`` half kicks (v += a dt/2, each) and, if ``drift``, the drift (x += v dt) of every element.
@@ -359,11 +449,11 @@ def kick_drift(e, walls, motion, kicks, drift):
     ``a = f/m + g − ν v / m`` with ``f`` the contact force plus the external force (fx_ext, fy_ext),
     ``motion`` = (damping ν, gx, gy, dt). Two kicks are the closing half kick of one step and the
     opening one of the next (the force does not change between them): one pass over the elements
-    instead of two, the same arithmetic. Walls take their group's velocity (``walls[2], walls[3]``).
+    instead of two, the same arithmetic. Walls take their group's velocity (``walls.vx, walls.vy``).
     Returns the largest squared displacement since (x_ref, y_ref), for the Verlet-skin rebuild test.
     """
     damping, gx, gy, dt = motion
-    group_vx, group_vy = walls[2], walls[3]
+    group_vx, group_vy = walls.vx, walls.vy
     x, y, vx, vy, fx, fy, fx_ext, fy_ext = e.x, e.y, e.vx, e.vy, e.fx, e.fy, e.fx_ext, e.fy_ext
     inv_mass, wall, active, group, x_ref, y_ref = e.inv_mass, e.wall, e.active, e.group, e.x_ref, e.y_ref
     n = x.shape[0]
@@ -405,8 +495,8 @@ def kick_drift(e, walls, motion, kicks, drift):
 def run_steps(nsteps, start_mid_step, e, c, spare, material, walls, motion, margin, stress_at_end):
     """Advance ``nsteps`` velocity-Verlet steps; returns (steps completed, largest neighbour count).
 
-    ``c`` is the contact list, ``spare`` the arrays a rebuild writes into; ``walls`` = (group_mu,
-    group_c, group_vx, group_vy), ``motion`` = (damping, gx, gy, dt); the stress is computed in the
+    ``c`` is the contact list, ``spare`` the arrays a rebuild writes into; ``walls`` the wall groups
+    (:class:`cdem_engine.records.Walls`), ``motion`` = (damping, gx, gy, dt); the stress is computed in the
     last step when ``stress_at_end``. A neighbour count above K means a rebuild overflowed: the step
     is left after its drift and rebuild attempt, and the caller grows K, rebuilds and calls again
     with ``start_mid_step``.

@@ -110,10 +110,11 @@ def chunk_operations(params, derived, boundary) -> list:
     return ops
 
 
-def cement(state: State, params) -> None:
+def cement(state: State, params, walls=None) -> None:
     """The end of equilibration: the free elements' contacts with free elements touching now get
     their bond (bonded: within 0.1 % of touching; not across layers with flexural slip) or their
-    cohesion (frictional-cohesive, when C0 > 0)."""
+    cohesion (frictional-cohesive, when C0 > 0); their contacts with the elements of a wall group
+    whose cohesion is > 0 (``walls``, a :class:`cdem_engine.records.Walls`) get its cohesion."""
     free = ~state.wall
     slots = np.arange(state.K)[None, :] < state.nbn[:, None]
     j = np.where(slots, state.nb, 0)
@@ -129,6 +130,8 @@ def cement(state: State, params) -> None:
         touching = slots & (d < R) & ~inactive & ~state.wall[j] & free[:, None]
         if params.cohesion > 0:
             state.flags[touching] |= kernels.FLAG_COHESION
+        if walls is not None:
+            state.flags[slots & kernels.touching_walls(state.elements(), state.contacts(), walls)] |= kernels.FLAG_COHESION
 
 
 class Sedimentation:

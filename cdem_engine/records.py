@@ -8,6 +8,7 @@ arrays unpacked from a tuple argument (tests/engine/test_state.py).
 
 from __future__ import annotations
 
+import numpy as np
 from numba.core import types
 from numba.experimental import structref
 
@@ -68,3 +69,35 @@ def material(**values) -> Material:
             raise TypeError(f"material(): {name} is needed")
         args.append(kind(values.get(name, default)))
     return Material(*args)
+
+
+#: the wall groups the kernels take, one entry per group: name -> meaning with units
+WALL_FIELDS: dict[str, str] = {
+    "friction": "element-wall friction coefficient of the group",
+    "cohesion": "element-wall cohesion of the group (N)",
+    "vx": "the group's velocity x now (m/s)",
+    "vy": "the group's velocity y now (m/s)",
+    "ux": "a smooth row's direction, x component (unit vector from its first element to its last)",
+    "uy": "a smooth row's direction, y component",
+    "half": "half the spacing of a smooth row's elements (m): each owns the row's line within this of its centre; "
+            "0 for a row of disks",
+    "fx": "(Newton blocks, groups): force x of the free elements on the group (N/m), written with the stress",
+    "fy": "(Newton blocks, groups): force y of the free elements on the group (N/m), written with the stress",
+}
+WallsType, Walls = record_type("Walls", WALL_FIELDS, "The wall groups' contact law, motion and shape (WALL_FIELDS).")
+
+
+def walls(friction, cohesion, vx=None, vy=None, ux=None, uy=None, half=None, fx=None, fy=None) -> Walls:
+    """The kernels' :class:`Walls` for groups of this ``friction`` and ``cohesion`` (one value per group):
+    at rest and rows of disks unless their velocities or smooth rows' ``ux, uy, half`` are given.
+    ``fx, fy``: the caller's (blocks, groups) arrays the kernel writes the force on each group into
+    (rows for at least :func:`cdem_engine.kernels.newton_blocks` blocks; the proxy does not give its
+    fields back to Python); none: one row, not written."""
+    mu = np.ascontiguousarray(friction, dtype=np.float64)
+    ng = mu.size
+
+    def each(values, shape=(ng,)):
+        return np.zeros(shape) if values is None else np.ascontiguousarray(values, dtype=np.float64)
+
+    return Walls(mu, each(cohesion), each(vx), each(vy), each(ux), each(uy), each(half), each(fx, (1, ng)),
+                 each(fy, (1, ng)))

@@ -23,6 +23,7 @@ MATERIALS = tuple(MODEL_CODES)
 COHESION_LAWS = tuple(LAW_CODES)
 COHESION_SIZES = ("fixed", "contact")
 SIDES = ("left", "right", "both")
+WALL_SHAPES = ("disks", "smooth")
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,12 @@ KEYS: dict[str, Key] = {
     "wall_cohesion": Key(0.0, float, 0.0, 1e13, doc="element-wall cohesion", unit="N"),
     "base_friction": Key(None, float, 0.0, 2.0, doc="element-base friction (default: wall_friction)"),
     "base_cohesion": Key(None, float, 0.0, 1e13, doc="element-base cohesion (default: wall_cohesion)", unit="N"),
+    "base": Key("disks", str, choices=WALL_SHAPES, doc="the base: a row of touching wall disks (cdem's; elements "
+                "sit in the grooves between them) or smooth (the row's line: a flat base of the set friction)"),
+    "side_walls": Key("disks", str, choices=WALL_SHAPES, doc="the lateral walls: rows of disks (cdem's) or smooth"),
+    "measure_base_friction": Key(True, bool, doc="measure the base's effective friction at the start (a block of "
+                                 "this assembly slid over this base, cdem-engine calibrate-base; cached) and write "
+                                 "it to model_parameters.txt"),
     "boundary": Key("normal-fault", str, choices=BOUNDARIES, doc="boundary condition"),
     "fault_dip": Key(60.0, float, 1.0, 89.0, doc="dip of a planar fault through the base", unit="degrees"),
     "fault_position": Key(0.5, float, 0.05, 0.95, doc="where the fault cuts the base, fraction of the width "
@@ -128,6 +135,9 @@ class Parameters:
     wall_cohesion: float
     base_friction: float | None
     base_cohesion: float | None
+    base: str
+    side_walls: str
+    measure_base_friction: bool
     boundary: str
     fault_dip: float
     fault_position: float

@@ -45,6 +45,8 @@ from cdem_engine import kernels
 from cdem_engine.assembly import layers_of, packed_assembly, stratigraphy, write_assembly
 from cdem_engine.boundaries import make_boundary
 from cdem_engine.constants import Derived, contact_material, derive
+from cdem_engine.records import Walls
+from cdem_engine.records import walls as walls_record
 from cdem_engine.processes import (SEA_LEVEL_FACTORS, SEDIMENT_INCREMENTS, UPDATE_CHUNK, LostElements, Sedimentation, cement,
                                    chunk_operations)
 from cdem_engine.runtime import Parameters, format_runtime
@@ -148,13 +150,14 @@ class Simulation:
         self.assembly_source = source
         keep = ~self.boundary.footwall(x, y, r)
         x, y, r = x[keep], y[keep], r[keep]
-        wx, wy, wgroup = self.boundary.wall_elements()
+        wx, wy, wgroup, wrow = self.boundary.wall_elements()
         self.n_free = x.size
         wall = np.concatenate([np.zeros(x.size, np.bool_), np.ones(wx.size, np.bool_)])
         layer = np.concatenate([layers_of(y, d.height_m), np.zeros(wx.size, np.int64)])
         radius = np.concatenate([r, np.full(wx.size, self.boundary.rw)])
         columns = dict(x=np.concatenate([x, wx]), y=np.concatenate([y, wy]), radius=radius, layer=layer, wall=wall,
                        group=np.concatenate([np.full(x.size, -1, np.int32), wgroup]),
+                       wall_row=np.concatenate([np.zeros(x.size, np.int8), wrow]),
                        **stratigraphy(p, layer, wall, radius))
         reach = 0.0  # how far apart a pair still interacts: a bond, or cohesion that holds in tension
         if p.material == "bonded":
@@ -169,16 +172,26 @@ class Simulation:
         self.number = 0
         self.group_mu = np.array([d.base_friction if g.is_base else p.wall_friction for g in self.boundary.groups])
         self.group_c = np.array([d.base_cohesion_n if g.is_base else p.wall_cohesion for g in self.boundary.groups])
+        self.row_shapes = self.boundary.row_shapes()
         self._forces_now()
         if write:
             self.write_start_files()
             self.write_increment()
 
+    def walls(self, vx=None, vy=None, forces: bool = False) -> Walls:
+        """The kernels' wall groups: their contact law, these velocities (None: at rest), their rows'
+        shapes; with ``forces`` the force on each group is written (with the stress) into
+        ``self.wall_fx, self.wall_fy`` (Newton blocks × groups, N/m)."""
+        ux, uy, half = self.row_shapes
+        fx = fy = None
+        if forces:
+            shape = (kernels.newton_blocks(self.state.n), len(self.group_mu))
+            fx, fy = self.wall_fx, self.wall_fy = np.zeros(shape), np.zeros(shape)
+        return walls_record(self.group_mu, self.group_c, vx, vy, ux, uy, half, fx, fy)
+
     def _forces_now(self, stress: bool = False):
         s = self.state
-        at_rest = np.zeros(len(self.boundary.groups))
-        kernels.contact_forces(s.elements(), s.contacts(), self.material,
-                               (self.group_mu, self.group_c, at_rest, at_rest), 0.0, stress)
+        kernels.contact_forces(s.elements(), s.contacts(), self.material, self.walls(), 0.0, stress)
 
     # -- phases ------------------------------------------------------------------------------
     def group_velocities(self, rest: bool = False):
@@ -191,7 +204,7 @@ class Simulation:
         """The boundary's event (removed walls, the biaxial sample's length), the contacts' cohesion or
         bonds, sea level for sedimentation."""
         self.boundary.end_of_equilibration(self.state)
-        cement(self.state, self.params)
+        cement(self.state, self.params, self.walls())
         if self.sedimentation is not None:
             self.sedimentation.start(self.state)
         self.state.rebuild()
@@ -231,7 +244,8 @@ class Simulation:
             "equilibration_increment": 1, "boundary_displacement_total_m": total, "axial_strain_total": None,
             "material": p.material, "friction": p.friction, "cohesion": p.cohesion, "first_slip": p.first_slip,
             "breaking_strain": p.breaking_strain, "wall_friction": p.wall_friction, "wall_cohesion": p.wall_cohesion,
-            "base_friction": d.base_friction, "base_cohesion": d.base_cohesion_n,
+            "base_friction": d.base_friction, "base_cohesion": d.base_cohesion_n, "base": p.base,
+            "side_walls": p.side_walls,
             "boundary": p.boundary, "fault_dip": p.fault_dip, "fault_position": p.fault_position,
             "listric": p.listric, "fault_file": p.fault_file,
             "inversion_at": p.inversion_at, "confining_pressure": p.confining_pressure,
@@ -321,7 +335,7 @@ class Simulation:
         vx, vy = self.group_velocities(rest)
         if not rest and self.step >= d.steps_equilibration:
             self.boundary.chunk_velocities(vx, vy, s, self.displacement_at(self.step + nsteps), nsteps * d.dt_s)
-        walls = (self.group_mu, self.group_c, vx, vy)
+        walls = self.walls(vx, vy, forces=stress_at_end)
         motion = (d.damping_ns_per_m, 0.0, -self.params.gravity, d.dt_s)
         done, mid = 0, False
         while done < nsteps:
@@ -334,6 +348,8 @@ class Simulation:
                 mid = True
             else:
                 mid = False
+        if stress_at_end:
+            self.boundary.wall_force = (self.wall_fx.sum(axis=0), self.wall_fy.sum(axis=0))
         self.step += nsteps
         if rest:
             self.paused += nsteps

@@ -49,6 +49,8 @@ ELEMENT_FIELDS: dict[str, Field] = {
     "wall": Field(np.bool_, False, "a wall element"),
     "active": Field(np.bool_, True, "present (False once eroded, lost or a removed wall)"),
     "group": Field(np.int32, -1, "the wall group (-1: a free element)"),
+    "wall_row": Field(np.int8, 0, "an element of a smooth wall row: ROW_PIECE, + ROW_FIRST / ROW_LAST at its ends "
+                      "(0: a disk; kernels module docstring)"),
     "layer": Field(np.int64, None, "layer number (0: walls)"),
     "mu_scale": Field(np.float64, 1.0, "friction factor (weak interval, layered friction)"),
     "strength_scale": Field(np.float64, 1.0, "cohesion or breaking-strain factor"),
@@ -228,6 +230,9 @@ class State:
             key = name if name in arrays else _OLD_NAMES.get(name, name)
             if key == "ident" and key not in arrays:  # a checkpoint from before renumbering
                 self.ident = np.arange(len(arrays["x"]), dtype=np.int64)
+                continue
+            if key == "wall_row" and key not in arrays:  # a checkpoint from before smooth rows: disks
+                self.wall_row = np.zeros(len(arrays["x"]), np.int8)
                 continue
             setattr(self, name, np.array(arrays[key]))
         self.K = self.nb.shape[1]

@@ -6,7 +6,7 @@
   pre-growth layers.
 - The boundary conditions (runtime key ``boundary``, recorded in the summary): two of them measure
   their increments in something else than the boundary's displacement (a biaxial test in axial strain,
-  a repose test in model time).
+  a repose test in model time); ``base-shear`` is the base-friction test (a block slid along the base).
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ import numpy as np
 PREGROWTH_LAYERS = 24
 BIAXIAL = "biaxial"
 REPOSE = "repose-collapse"
-BOUNDARIES = ("normal-fault", "reverse-fault", "caldera", "piston", "detachment", REPOSE, BIAXIAL)
+BASE_SHEAR = "base-shear"
+BOUNDARIES = ("normal-fault", "reverse-fault", "caldera", "piston", "detachment", REPOSE, BIAXIAL, BASE_SHEAR)
 #: where a weak interval can be: none, or the lowest or highest pre-growth layers
 WEAK_INTERVALS = ("none", "lower", "upper")
 

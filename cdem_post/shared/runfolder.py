@@ -27,6 +27,7 @@ RUNTIME_FILE = "runtime.txt"  # the input, key = value
 ASSEMBLY_FILE = "assembly.txt"  # the packed assembly the run started from
 CHECKPOINT_FILE = "checkpoint.npz"  # the engine's state for --resume
 BIAXIAL_TABLE = "biaxial.csv"  # a biaxial test's sample stresses, increment by increment
+BASE_SHEAR_TABLE = "base_shear.csv"  # a base-friction test's force on the base, increment by increment
 
 COMPLETE_MARKER = "run_complete.txt"
 FAILED_MARKER = "run_failed.txt"
@@ -34,6 +35,15 @@ STOPPED_MARKER = "run_stopped.txt"
 STOP_REQUEST = "stop_requested.txt"
 #: the marker of each ended status, in the order they are looked for (a failure wins)
 STATUS_MARKERS = {"failed": FAILED_MARKER, "complete": COMPLETE_MARKER, "stopped": STOPPED_MARKER}
+
+
+def table_row(path: str | os.PathLike, number: int, header: str, row: str) -> None:
+    """Write increment ``number``'s ``row`` into the CSV table at ``path`` (``header`` its first line):
+    the rows of earlier increments are kept, those of ``number`` and later (a resumed run writes
+    them again) dropped; the file is replaced whole."""
+    old = open(path).read() if os.path.exists(path) and number > 0 else header
+    keep = [line for line in old.splitlines(True) if line == header or int(line.split(",")[0]) < number]
+    atomic_write(path, "".join(keep) + row)
 
 
 def increment_files(folder: str | os.PathLike) -> list[str]:

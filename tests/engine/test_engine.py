@@ -16,6 +16,7 @@ import cdem_post
 from cdem_engine import kernels, simulation
 from cdem_engine.cli import main as engine_main
 from cdem_engine.constants import KN_TABLE1, derive
+from cdem_engine.records import walls as walls_record
 from cdem_engine.runtime import read_runtime
 from cdem_engine.scenarios import scenario_parameters
 from cdem_engine.simulation import Simulation
@@ -134,7 +135,7 @@ def test_damping_decays_a_free_element_exactly():
     m, nu, dt = 2.0e6, 1.0e6, 0.01
     state = State(dict(x=x, y=y, vx=vx, vy=vy, radius=np.ones(n), inv_mass=np.array([1.0 / m]), layer=np.ones(n)),
                   K=1, margin=0.0)
-    e, walls, motion = state.elements(), (np.zeros(1),) * 4, (nu, 0.0, 0.0, dt)
+    e, walls, motion = state.elements(), walls_record(np.zeros(1), np.zeros(1)), (nu, 0.0, 0.0, dt)
     for _ in range(1000):
         kernels.kick_drift(e, walls, motion, 1, True)
         kernels.kick_drift(e, walls, motion, 1, False)
@@ -257,7 +258,7 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path):
     sim._forces_now()
     d = sim.derived
     gvx, gvy = sim.group_velocities(rest=True)
-    walls = (sim.group_mu, sim.group_c, gvx, gvy)
+    walls = sim.walls(gvx, gvy)
     motion = (d.damping_ns_per_m, 0.0, -sim.params.gravity, d.dt_s)
     margin = 100.0 * sim.state.margin  # a skin wide enough that no rebuild falls inside the steps
     copy = copy_module.deepcopy(sim.state)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from cdem_engine import kernels
-from cdem_engine.records import material
-from cdem_engine.state import KERNEL_ELEMENTS, Contacts, Elements
+from cdem_engine.records import material, walls as walls_record
+from cdem_engine.state import ELEMENT_FIELDS, KERNEL_ELEMENTS, Contacts, Elements
 
 KN = 1.0e9
 KS = 0.8e9
@@ -33,11 +33,11 @@ def pair(x2=1.9, y2=0.0, r=1.0, wall2=False, model=kernels.MODEL_FRICTIONAL, mu=
 def elements(s):
     """The kernels' element arrays from a dict of them (the ones it lacks zero)."""
     n = s["x"].size
-    return Elements(*(s[name] if name in s else np.zeros(n) for name in KERNEL_ELEMENTS))
+    return Elements(*(s[name] if name in s else np.zeros(n, ELEMENT_FIELDS[name].dtype) for name in KERNEL_ELEMENTS))
 
 
 def forces(s, dt=0.0, stress=False):
-    walls = (s["group_mu"], s["group_c"], np.zeros(1), np.zeros(1))
+    walls = walls_record(s["group_mu"], s["group_c"])
     kernels.contact_forces(elements(s), Contacts(s["nb"], s["nbn"], s["xs"], s["flags"]), material(**s["material"]),
                            walls, dt, stress)
     return s["fx"].copy(), s["fy"].copy()
