@@ -24,6 +24,7 @@ EPILOG = """examples:
   cdem-engine sweep material.txt --preset biaxial-calibration --with-repose --out runs/cal
   cdem-engine ensemble nf.txt --seeds 1-8 --out runs/nf-seeds --workers 2   # one set-up over 8 packings
   cdem-engine ensemble nf.txt --seeds 1-8 --set wall_friction=0 --out runs/nf-wf0 --scheduler tcp://head:8786
+  cdem-engine calibrate-base nf.txt --base-friction 0,0.2,0.4 --base disks,smooth --out base.csv   # the friction a base really has
 """
 
 
@@ -98,10 +99,78 @@ def cmd_run(args) -> int:
               file=sys.stderr)
         print(os.path.abspath(args.out))
         return 0
+    if sim.base_friction is not None:
+        print(f"base: {describe_base_friction(sim.base_friction)} (model_parameters.txt: effective_base_friction)",
+              file=sys.stderr)
     rate = sim.state.n * (sim.steps_run - sim.start_step) / max(sim.wall_time_s, 1e-9)
     print(f"{sim.number + 1} increments, {sim.steps_run} steps, {sim.state.n} elements; {sim.wall_time_s:.1f} s of "
           f"wall time ({rate / 1e6:.2f} M element-steps/s)", file=sys.stderr)
     print(os.path.abspath(args.out))
+    return 0
+
+
+def describe_base_friction(r) -> str:
+    return (f"{r.base}, set friction {r.set_friction:g}, effective {r.effective:.3f} ± {r.sd:.3f} at "
+            f"{r.normal_stress_pa / 1e6:.3g} MPa normal stress")
+
+
+@command
+def declare_calibrate_base(sp) -> None:
+    p = command.sub(sp, "calibrate-base", "measure the friction a base really has",
+                    "Slide a block of the runtime's assembly (its radii, material, seed) along its base at its "
+                    "boundary velocity, loaded to the normal stress of its own base (or --normal-stress), and report "
+                    "the ratio of shear to normal force at steady sliding: the base's effective friction, against "
+                    "the set base_friction (docs/VALIDATION.md §7). Each figure is cached with the packings; runs "
+                    "write theirs to model_parameters.txt (effective_base_friction).")
+    p.add_argument("runtime", nargs="?", help="runtime file (default: the default scenario)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a runtime key")
+    p.add_argument("--base-friction", help="comma-separated set frictions to test (default: the runtime's)")
+    p.add_argument("--base", help="comma-separated bases to test: disks, smooth (default: the runtime's)")
+    p.add_argument("--normal-stress", help="comma-separated normal stresses on the base, Pa (default: the run's "
+                   "own, rho g H x 0.89)")
+    p.add_argument("--out", help="write the table as CSV here")
+    p.add_argument("--no-cache", action="store_true", help="measure anew, do not read or write the cache")
+    command.progress_option(p)
+    p.set_defaults(func=cmd_calibrate_base)
+
+
+def _numbers(text, what):
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CdemInputError(f"{what} {text!r}: expected comma-separated numbers") from None
+
+
+def cmd_calibrate_base(args) -> int:
+    from cdem_engine.runtime import WALL_SHAPES, read_runtime
+    from cdem_engine.simulation import effective_base_friction
+    from cdem_post.shared.files import atomic_write
+    from cdem_post.shared.progress import tracked
+
+    params = read_runtime(args.runtime, args.set)
+    if params.gravity <= 0:
+        raise CdemInputError("gravity = 0: a base carries no load without gravity (set gravity > 0)")
+    frictions = _numbers(args.base_friction, "--base-friction") if args.base_friction else [None]
+    for mu in frictions:
+        if mu is not None and not 0 <= mu <= 2:
+            raise CdemInputError(f"--base-friction {mu:g}: allowed range 0 to 2")
+    bases = [b.strip() for b in args.base.split(",")] if args.base else [params.base]
+    for b in bases:
+        if b not in WALL_SHAPES:
+            raise CdemInputError(f"--base {b!r}: expected one of {', '.join(WALL_SHAPES)}")
+    stresses = _numbers(args.normal_stress, "--normal-stress") if args.normal_stress else [None]
+    cases = [(b, mu, s) for b in bases for mu in frictions for s in stresses]
+    rows = []
+    for b, mu, s in tracked(cases, len(cases), "calibrate-base", "test", False if args.no_progress else None):
+        r = effective_base_friction(params, mu, s, b, progress=False, use_cache=not args.no_cache)
+        rows.append(r)
+        print(describe_base_friction(r), flush=True)
+    text = "base,set_friction,normal_stress_pa,effective_friction,effective_friction_sd,travel_m,samples\n" + "".join(
+        f"{r.base},{r.set_friction:g},{r.normal_stress_pa:.6e},{r.effective:.5f},{r.sd:.5f},{r.travel_m:.3f},{r.samples}\n"
+        for r in rows)
+    if args.out:
+        atomic_write(args.out, text)
+        print(os.path.abspath(args.out))
     return 0
 
 

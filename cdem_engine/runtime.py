@@ -66,9 +66,10 @@ KEYS: dict[str, Key] = {
     "base": Key("disks", str, choices=WALL_SHAPES, doc="the base: a row of touching wall disks (cdem's; elements "
                 "sit in the grooves between them) or smooth (the row's line: a flat base of the set friction)"),
     "side_walls": Key("disks", str, choices=WALL_SHAPES, doc="the lateral walls: rows of disks (cdem's) or smooth"),
-    "measure_base_friction": Key(True, bool, doc="measure the base's effective friction at the start (a block of "
-                                 "this assembly slid over this base, cdem-engine calibrate-base; cached) and write "
-                                 "it to model_parameters.txt"),
+    "measure_base_friction": Key("auto", str, choices=("auto", "true", "false"), doc="measure the base's effective "
+                                 "friction at the start (a block of this assembly slid along this base, as "
+                                 "cdem-engine calibrate-base does; cached) and write it to model_parameters.txt: "
+                                 "auto = when the test costs at most a tenth of the run"),
     "boundary": Key("normal-fault", str, choices=BOUNDARIES, doc="boundary condition"),
     "fault_dip": Key(60.0, float, 1.0, 89.0, doc="dip of a planar fault through the base", unit="degrees"),
     "fault_position": Key(0.5, float, 0.05, 0.95, doc="where the fault cuts the base, fraction of the width "
@@ -137,7 +138,7 @@ class Parameters:
     base_cohesion: float | None
     base: str
     side_walls: str
-    measure_base_friction: bool
+    measure_base_friction: str
     boundary: str
     fault_dip: float
     fault_position: float

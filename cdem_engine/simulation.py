@@ -35,12 +35,14 @@ from __future__ import annotations
 
 import io
 import os
+import tempfile
 import time as _time
 
 import numpy as np
 
 import cdem_post.shared.threads  # noqa: F401  (OpenMP first, before kernels compile)
 from cdem_post.shared.progress import progress as progress_report
+from cdem_engine import base_friction as base_test
 from cdem_engine import kernels
 from cdem_engine.assembly import layers_of, packed_assembly, stratigraphy, write_assembly
 from cdem_engine.boundaries import make_boundary
@@ -174,6 +176,10 @@ class Simulation:
         self.group_c = np.array([d.base_cohesion_n if g.is_base else p.wall_cohesion for g in self.boundary.groups])
         self.row_shapes = self.boundary.row_shapes()
         self._forces_now()
+        self.base_friction = None
+        self.wall_force_step = None  # the step of the wall forces the boundary holds
+        if write and base_test.wanted(p, self.steps_run):
+            self.base_friction = effective_base_friction(p, progress=progress)
         if write:
             self.write_start_files()
             self.write_increment()
@@ -246,6 +252,9 @@ class Simulation:
             "breaking_strain": p.breaking_strain, "wall_friction": p.wall_friction, "wall_cohesion": p.wall_cohesion,
             "base_friction": d.base_friction, "base_cohesion": d.base_cohesion_n, "base": p.base,
             "side_walls": p.side_walls,
+            "effective_base_friction": self.base_friction.effective if self.base_friction else None,
+            "effective_base_friction_sd": self.base_friction.sd if self.base_friction else None,
+            "effective_base_friction_normal_stress_pa": self.base_friction.normal_stress_pa if self.base_friction else None,
             "boundary": p.boundary, "fault_dip": p.fault_dip, "fault_position": p.fault_position,
             "listric": p.listric, "fault_file": p.fault_file,
             "inversion_at": p.inversion_at, "confining_pressure": p.confining_pressure,
@@ -295,8 +304,21 @@ class Simulation:
         path = runfolder.write_increment(self.folder, self.number, self.step, self.step * self.derived.dt_s,
                                          displacement, cols)
         self.boundary.after_increment(self.folder, self.number, self.step, s, displacement)
+        if self.boundary.wall_force is not None and self.wall_force_step == self.step:
+            self.write_wall_forces(displacement)
         self.save_checkpoint()
         return path
+
+    def write_wall_forces(self, displacement: float) -> None:
+        """A row of wall_forces.csv: the free elements' force on each wall group (N/m; the wall's
+        reaction is its opposite: a backstop's push, a base's shear), with the increment's stress."""
+        fx, fy = self.boundary.wall_force
+        names = self.group_names
+        header = ",".join(["increment", "step", "time_s", "displacement"]
+                          + [f"{g}_f{a}_n_per_m" for g in names for a in "xy"]) + "\n"
+        row = ",".join([str(self.number), str(self.step), f"{self.step * self.derived.dt_s:.6f}", f"{displacement:.8g}"]
+                       + [f"{v:.6e}" for k in range(len(names)) for v in (fx[k], fy[k])]) + "\n"
+        runfolder.table_row(os.path.join(self.folder, runfolder.WALL_FORCES_TABLE), self.number, header, row)
 
     def save_checkpoint(self) -> None:
         sed = self.sedimentation
@@ -350,6 +372,7 @@ class Simulation:
                 mid = False
         if stress_at_end:
             self.boundary.wall_force = (self.wall_fx.sum(axis=0), self.wall_fy.sum(axis=0))
+            self.wall_force_step = self.step + nsteps
         self.step += nsteps
         if rest:
             self.paused += nsteps
@@ -450,3 +473,52 @@ class Simulation:
                 if target % S == 0:
                     write()
         self.wall_time_s = _time.perf_counter() - t0
+
+
+def effective_base_friction(params: Parameters, base_friction: float | None = None,
+                            normal_stress_pa: float | None = None, base: str | None = None,
+                            progress: bool | None = False, use_cache: bool = True) -> base_test.BaseFriction:
+    """The effective friction of run ``params``'s base (or with this ``base_friction``, ``base``, at this
+    normal stress): a block of its assembly slid along it (:mod:`cdem_engine.base_friction`); from the
+    cache when this test was measured before. It runs on one thread: for a block of a few hundred
+    elements the threads' start and join each step cost more than they save (5x slower on two busy
+    cores); the result does not depend on the thread count."""
+    import numba
+
+    test = base_test.test_parameters(params, base_friction, normal_stress_pa, base)
+    if use_cache:
+        hit = base_test.cached(test)
+        if hit is not None:
+            return hit
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        result = _slide_block(test, progress)
+    finally:
+        numba.set_num_threads(threads)
+    if use_cache:
+        base_test.store(test, result)
+    return result
+
+
+def _slide_block(test: Parameters, progress) -> base_test.BaseFriction:
+    """Run the base-shear test ``test`` and reduce its samples of the force on the base."""
+    d = derive(test)
+    per = max(int(round(2.0 * d.average_radius_m / base_test.SAMPLES_PER_DIAMETER
+                        / (d.boundary_velocity_m_per_s * d.dt_s))), 1)
+    travel, shear, normal = [], [], []
+    with tempfile.TemporaryDirectory(prefix="cdem-base-friction-") as folder:
+        sim = Simulation(test, folder)
+        sim.initialise(write=False, progress=False)
+        E, end = d.steps_equilibration, d.steps_equilibration + sim.deform_total
+        with progress_report(end, "cdem-engine base-friction test", "step", progress, scale=sim.state.n,
+                             scaled_unit="element-steps") as bar:
+            sim._run_to(E, bar)
+            sim.end_of_equilibration()
+            while sim.step < end:
+                sim._run_to(min(sim.step + per, end), bar, stress_at_target=True)
+                s, n = sim.boundary.base_force()
+                travel.append(sim.displacement_at(sim.step))
+                shear.append(s)
+                normal.append(n)
+    return base_test.reduce(test, travel, shear, normal)
