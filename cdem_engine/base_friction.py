@@ -99,10 +99,12 @@ def test_parameters(p: Parameters, base_friction: float | None = None, normal_st
                     base: str | None = None) -> Parameters:
     """The base-shear test of run ``p``: its radii, material, seed and base (or these ``base_friction``,
     ``base``), a block of BLOCK_WIDTH × BLOCK_HEIGHT mean diameters loaded to ``normal_stress_pa`` on
-    the base (default: the run's, :func:`base_normal_stress_pa`)."""
+    the base (default: the run's, :func:`base_normal_stress_pa`, the block then no thicker than the run)."""
     d = derive(p)
     diameter = 2.0 * d.average_radius_m
     width_m, height_m = BLOCK_WIDTH_DIAMETERS * diameter, BLOCK_HEIGHT_DIAMETERS * diameter
+    if normal_stress_pa is None:  # the run's own: a block no thicker than the run's layer
+        height_m = min(height_m, d.height_m)
     stress = base_normal_stress_pa(p) if normal_stress_pa is None else float(normal_stress_pa)
     own = p.density * p.gravity * height_m * COVERAGE
     if stress < own - 1e-6 * own:

@@ -39,6 +39,21 @@ Contact laws (BRIEF §3), d the centre distance, R = ri + rj, n the unit vector 
   also holds the contact in tension up to ``Kn (d − R) = C0``, with limits ``μ Fn + C0`` and
   ``μ (Fn + C0)`` (Fn signed, negative in tension).
 
+Walls (``walls``, a :class:`cdem_engine.records.Walls`: per group its friction, cohesion, velocity and
+row shape, and the accumulators of the force on it): an element–wall contact has the group's friction
+and cohesion. A group is a row of disks (cdem's: an element between two of them sits in the groove
+and must climb out to slide) or a *smooth row* (``e.wall_row`` codes ``ROW_PIECE``, ``ROW_FIRST``,
+``ROW_LAST``; the list's build marks its pairs ``FLAG_LINE``): the row acts as its line, the segment
+through its elements' centres thickened by their radius and rounded at the row's ends. Each row
+element owns the line within half the row's spacing of its centre (``walls.half``, along the row's
+direction ``walls.ux, uy``); a free element over that stretch touches the line with the line's
+normal, at its distance from it (:func:`_row_separation`); the first and last elements act as disks
+beyond their centres (the rounded ends). The spring history is the slot's, so it starts anew when an
+element slides on to the next row element's stretch (as it does on a row of disks). The list reaches
+one wall radius further for smooth rows, and the pass that finds the engaged pairs tests them within
+``R + r_wall``. With the stress, the force of the free elements on each group is summed per Newton
+block into ``walls.fx, walls.fy`` (block by block: no atomics, the same sum for any thread count).
+
 Motion: ``m a = Σ contact forces − ν v + m g``, velocity Verlet (half kick, drift, force, half
 kick; damping uses the half-step velocity; in ``run_steps`` a step's closing half kick and the
 next step's opening kick and drift are one pass). Walls move with their prescribed velocities.

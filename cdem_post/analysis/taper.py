@@ -57,14 +57,14 @@ def critical_taper_deg(internal_friction_deg: float, base_friction: float, base_
 
 
 def surface_wedge(surface_xy, back_x: float, smooth_m: float, min_relief_m: float):
-    """(front_x, slope_deg, crest_x, foreland_y): the wedge on a surface (module docstring), or NaNs.
+    """(front_x, slope_deg, crest_x, crest_y, foreland_y): the wedge on a surface (module docstring), or NaNs.
 
     ``surface_xy`` the surface's points (m), ``back_x`` the backstop's x (the wedge lies on the side of
     the surface away from it), ``smooth_m`` the running median's width that smooths the disks' bumps,
     ``min_relief_m`` how far the crest must stand above the foreland for a wedge to be there. The
-    slope is positive when the surface falls towards the front.
+    slope is positive when the surface falls towards the front; the crest's height is the smoothed one.
     """
-    nan = (np.nan, np.nan, np.nan, np.nan)
+    nan = (np.nan,) * 5
     xy = np.asarray(surface_xy, float)
     if len(xy) < 8:
         return nan
@@ -89,4 +89,5 @@ def surface_wedge(surface_xy, back_x: float, smooth_m: float, min_relief_m: floa
         if sse < best[0]:
             best = (sse, sf, a)
     _, sf, a = best
-    return (float(back_x + towards * sf), float(np.degrees(np.arctan(a))), float(back_x + towards * s[k]), foreland)
+    return (float(back_x + towards * sf), float(np.degrees(np.arctan(a))), float(back_x + towards * s[k]), float(y[k]),
+            foreland)

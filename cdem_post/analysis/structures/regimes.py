@@ -57,6 +57,24 @@ def slope_deg(xy) -> float:
     return float(np.degrees(np.arctan(np.polyfit(xy[:, 0], xy[:, 1], 1)[0])))
 
 
+def _wedge_front(run, k_total, surface, back: float, r: float, rules: StructureRules):
+    """The deformation front on the surface (:func:`cdem_post.analysis.taper.surface_wedge`), or None: where
+    a slope falling from a crest meets the foreland's level, the crest standing ``rules.wedge_relief_r`` r
+    above the foreland and above the reference increment's surface (a thickened wedge, not a footwall)."""
+    from cdem_post.analysis.taper import surface_wedge
+
+    relief = rules.wedge_relief_r * r
+    front, _, _, crest_y, _ = surface_wedge(surface, back, rules.wedge_smoothing_r * r, relief)
+    if not np.isfinite(front):
+        return None
+    ref = run[k_total]
+    keep = ref.present & ~ref.is_wall
+    if not keep.any():
+        return None
+    _, top, _, _ = envelope(ref.x, ref.y, ref.radius, keep, "top", spacing_m=0.5 * r)
+    return front if crest_y >= float(np.median(top)) + relief else None
+
+
 def figures(run, i, k_total, found, pieces, surface, folds, r, rules, free, ux) -> dict:
     rows = [f.row for f in found]
     normal = sum(f["throw_m"] for f in rows if f["sense"] == "normal")
@@ -76,15 +94,23 @@ def figures(run, i, k_total, found, pieces, surface, folds, r, rules, free, ux) 
     if regime == "contraction" and ramps:
         tops = np.sort([f["x_top_m"] for f in thrusts])
         out["thrust_spacing_m"] = float(np.mean(np.diff(tops))) if tops.size > 1 else np.nan
-        every = [f["x_top_m"] for f in ramps]
-        front = max(every) if transport > 0 else min(every)
-        out["front_x_m"] = float(front)
+    if regime != "extension":
         cur = run[i]
         x, y, rad = cur.x, cur.y, cur.radius
         back = float(np.min(x[free]) if transport > 0 else np.max(x[free]))
-        xs, bottom, _, _ = envelope(x, y, rad, free, "bottom", spacing_m=0.5 * r)
-        alpha, beta = wedge_angles(surface, np.column_stack([xs, bottom]), back, front)
-        out.update(wedge_surface_slope_deg=alpha, base_dip_deg=beta, taper_deg=alpha + beta)
+        front = _wedge_front(run, k_total, surface, back, r, rules)
+        tops = [f["x_top_m"] for f in ramps] if regime == "contraction" else []
+        if front is None and tops:  # no wedge on the surface: the foremost ramp
+            front = max(tops) if transport > 0 else min(tops)
+        elif front is not None and tops:  # an emergent frontal thrust near the surface's toe is the front
+            near = [t for t in tops if abs(t - front) <= rules.front_thrust_share * abs(front - back)]
+            if near:
+                front = min(near, key=lambda t: abs(t - front))
+        if front is not None:
+            out["front_x_m"] = float(front)
+            xs, bottom, _, _ = envelope(x, y, rad, free, "bottom", spacing_m=0.5 * r)
+            alpha, beta = wedge_angles(surface, np.column_stack([xs, bottom]), back, front)
+            out.update(wedge_surface_slope_deg=alpha, base_dip_deg=beta, taper_deg=alpha + beta)
     # graben
     out.update(graben_width_m=np.nan, graben_depth_m=np.nan, graben_floor_y_m=np.nan)
     normals = [f for f in found if f.row["sense"] == "normal" and f.row["dip_deg"] > rules.flat_dip_deg]

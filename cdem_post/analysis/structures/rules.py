@@ -56,6 +56,9 @@ class StructureRules:
     min_overlap: float = 0.3
     memory: int = 3
     subvertical_deg: float = 80.0
+    wedge_relief_r: float = 2.0
+    wedge_smoothing_r: float = 8.0
+    front_thrust_share: float = 0.25
 
 
 @dataclass
