@@ -169,6 +169,10 @@ def summary_plot(rows, phi_peak, phi_res, path):
         ok = mu < np.tan(np.radians(phi)) - 1e-3
         ax.plot(mu[ok], [critical_taper_deg(phi, m) for m in mu[ok]], color="k", ls=ls,
                 label=f"critical taper, φ = {phi:.1f}° ({'peak' if phi == phi_peak else 'residual'})")
+    extra = float(np.nanmean([r["damping_as_friction"] for r in rows]))
+    ok = mu + extra < np.tan(np.radians(phi_peak)) - 1e-3
+    ax.plot(mu[ok], [critical_taper_deg(phi_peak, m + extra) for m in mu[ok]], color="tab:red", ls=":",
+            label=f"critical taper, φ peak, μb + {extra:.3f} (the damping as if on the base)")
     for base, mark in (("disks", "o"), ("smooth", "s")):
         g = [r for r in rows if r["base"] == base]  # every seed
         ax.errorbar([r["effective_base_friction"] for r in g], [r["slope_deg"] for r in g],

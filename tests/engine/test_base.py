@@ -131,3 +131,22 @@ def test_calibrate_base_command(tmp_path, capsys):
     assert "smooth, set friction 0.3, effective" in capsys.readouterr().out
     assert engine_main(["calibrate-base", "--base", "rough"]) == 2
     assert "expected one of disks, smooth" in capsys.readouterr().err
+
+
+def test_a_smooth_base_run_resumes_to_the_same_increments(tmp_path):
+    sets = TINY + ["base=smooth", "side_walls=smooth", "base_friction=0.3", "calculate_stress=true"]
+    full = tmp_path / "full"
+    Simulation(read_runtime(None, sets), full).run(progress=False)
+    killed = tmp_path / "killed"
+
+    def kill_after_third(path):
+        if path.endswith("modelresults3.txt"):
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        Simulation(read_runtime(None, sets), killed).run(progress=False, on_increment=kill_after_third)
+    Simulation(read_runtime(None, sets), killed).run(resume=True, progress=False)
+    names = sorted(p.name for p in full.glob("modelresults*.txt")) + ["wall_forces.csv"]
+    assert len(names) > 5
+    for name in names:
+        assert (full / name).read_bytes() == (killed / name).read_bytes(), name
