@@ -31,7 +31,8 @@ RUNTIME = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 def one(label: str, overrides: list[str], work: str) -> float:
     folder = os.path.join(work, label.replace(" ", "_"))
-    sim = Simulation(read_runtime(RUNTIME, overrides), folder)
+    # the base-friction test the sample's runtime asks for is not the processes' cost: left out
+    sim = Simulation(read_runtime(RUNTIME, overrides + ["measure_base_friction=false"]), folder)
     t = time.perf_counter()
     sim.run(progress=False)
     wall = time.perf_counter() - t
