@@ -181,7 +181,7 @@ def summary_plot(rows, phi_peak, phi_res, path):
     ax.set_xlabel("the base's effective friction (measured)")
     ax.set_ylabel("surface slope α (°)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
