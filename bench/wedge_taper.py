@@ -45,7 +45,7 @@ WEDGE = ["boundary=detachment", "width=30", "height=1.5", "cohesion=0", "frictio
          "equilibration_time=800", "display_interval=500", "calculate_stress=true", "tall_walls=true",
          "first_slip=true"]
 QUICK = ["boundary=detachment", "width=6", "height=1", "unit_scaling=100", "cohesion=0", "friction=0.25",
-         "total_time=620", "equilibration_time=20", "display_interval=20", "calculate_stress=true", "tall_walls=true"]
+         "total_time=1220", "equilibration_time=20", "display_interval=50", "calculate_stress=true", "tall_walls=true"]
 BIAXIAL = ["boundary=biaxial", "gravity=0", "total_time=2220", "equilibration_time=800", "display_interval=0.01",
            "calculate_stress=true", "wall_friction=0", "cohesion=0", "friction=0.25"]
 PRESSURES_MPA = (5, 15, 30)
