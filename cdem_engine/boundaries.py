@@ -77,7 +77,8 @@ class Boundary:
     updates_between_chunks = False
     #: syn-tectonic sedimentation makes sense with it (a moving boundary in a geological model)
     allows_sedimentation = True
-    #: (fx, fy): the free elements' force on each group (N/m) at the run's last stress step (set by the run)
+    #: (fx, fy): the free elements' force on each group (N/m) after the run's last chunk of steps, when that
+    #: chunk ended with the stress; None otherwise (set by the run)
     wall_force = None
 
     def __post_init__(self):

@@ -33,6 +33,12 @@ command = Commands("cdem-engine", "Run 2-D DEM models of tectonic structures "
                    "(the method of cdem/cdem2D) and write run folders (docs/FORMAT.md).", EPILOG, __version__)
 
 
+def _runtime_arguments(p) -> None:
+    """The runtime file and its ``--set`` overrides, as every command that builds a model takes them."""
+    p.add_argument("runtime", nargs="?", help="runtime file (default: the default scenario)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a runtime key")
+
+
 @command
 def declare_init(sp) -> None:
     from cdem_engine.scenarios import SCENARIOS
@@ -59,9 +65,8 @@ def declare_run(sp) -> None:
     p = command.sub(sp, "run", "run a model and write its folder", "Run the model of a runtime file and write its "
                    "folder: runtime.txt, model_parameters.txt, assembly.txt, modelresults<N>.txt every display "
                    "interval (each written atomically, with a checkpoint), run_complete.txt at the end.")
-    p.add_argument("runtime", nargs="?", help="runtime file (default: the default scenario)")
+    _runtime_arguments(p)
     p.add_argument("--out", required=True, help="run folder to write")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a runtime key")
     p.add_argument("--summary-only", action="store_true", help="initialise, write the summary and stop")
     p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
     p.add_argument("--threads", type=int, help="numba threads (default: all cores)")
@@ -122,8 +127,7 @@ def declare_calibrate_base(sp) -> None:
                     "the ratio of shear to normal force at steady sliding: the base's effective friction, against "
                     "the set base_friction (docs/VALIDATION.md §7). Each figure is cached with the packings; runs "
                     "write theirs to model_parameters.txt (effective_base_friction).")
-    p.add_argument("runtime", nargs="?", help="runtime file (default: the default scenario)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a runtime key")
+    _runtime_arguments(p)
     p.add_argument("--base-friction", help="comma-separated set frictions to test (default: the runtime's)")
     p.add_argument("--base", help="comma-separated bases to test: disks, smooth (default: the runtime's)")
     p.add_argument("--normal-stress", help="comma-separated normal stresses on the base, Pa (default: the run's "
@@ -267,10 +271,9 @@ def declare_ensemble(sp) -> None:
                    "again skips finished runs and resumes unfinished ones. Then 'cdem-post ensemble DIR' measures "
                    "every member's structures with their spread over the seeds. To vary other keys as well, use a "
                    "sweep file whose [vary] holds seed (set-ups x seeds).")
-    p.add_argument("runtime", nargs="?", help="runtime file (default: the default scenario)")
+    _runtime_arguments(p)
     p.add_argument("--seeds", required=True, help="packing seeds: 1-8, 1,3,5 or 1-4,10 (at least two)")
     p.add_argument("--out", required=True, help="folder for the members' run folders and sweep.csv")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a runtime key")
     _cluster_options(p)
     command.progress_option(p)
     p.set_defaults(func=cmd_ensemble)

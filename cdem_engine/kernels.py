@@ -218,24 +218,24 @@ def build_neighbours(e, margin, new, old):
 
 
 @njit(cache=True, inline="always")
-def _row_separation(code, ux, uy, half, rx, ry):
-    """An element's separation from a smooth row through one of its elements (module docstring).
+def _row_separation(code, ux, uy, half, dx, dy, d, nx, ny):
+    """A free element's separation from a smooth row through one of its elements (module docstring).
 
     ``code`` the row element's ``wall_row``, (ux, uy) the row's direction, ``half`` half its spacing,
-    (rx, ry) the free element's centre minus the row element's. Returns (kind, d, nx, ny): kind 0 the
-    row element acts as a disk (a rounded end of the row, d and n left to the caller), 1 a line
-    contact at distance d with n the unit vector from the free element to the line, 2 not this
-    element's (another element of the row owns the free element, or none does).
+    (dx, dy) the row element's centre minus the free element's, (d, nx, ny) their distance and unit
+    vector as disks. Returns (d, nx, ny) of the contact: the disks' at a rounded end of the row, the
+    line's (its distance, the unit vector from the free element to it) over the row element's
+    stretch, d = inf where another element of the row owns the free element (or none does).
     """
-    t = rx * ux + ry * uy  # along the row, from the row element's centre
+    t = -(dx * ux + dy * uy)  # along the row, from the row element's centre to the free element
     if (t < 0.0 and (code & ROW_FIRST) != 0) or (t >= 0.0 and (code & ROW_LAST) != 0):
-        return 0, 0.0, 0.0, 0.0
+        return d, nx, ny
     if t < -half or t >= half:
-        return 2, 0.0, 0.0, 0.0
-    h = ry * ux - rx * uy  # across it, along the row's normal (-uy, ux)
+        return np.inf, nx, ny
+    h = dx * uy - dy * ux  # across it, along the row's normal (-uy, ux)
     if h >= 0.0:
-        return 1, h, uy, -ux
-    return 1, -h, -uy, ux
+        return h, uy, -ux
+    return -h, -uy, ux
 
 
 @njit(cache=True, parallel=True)
@@ -326,11 +326,7 @@ def contact_forces(e, c, material, walls, dt, want_stress):
                     fl = flags[i, s]
                     if fl & FLAG_LINE:
                         g = group[j]
-                        kind, dl, nxl, nyl = _row_separation(row[j], row_ux[g], row_uy[g], row_half[g], -dx, -dy)
-                        if kind == 1:
-                            d, nx_, ny_ = dl, nxl, nyl
-                        elif kind == 2:
-                            d = np.inf  # not touching this row element
+                        d, nx_, ny_ = _row_separation(row[j], row_ux[g], row_uy[g], row_half[g], dx, dy, d, nx_, ny_)
                     fn = 0.0  # along n: > 0 pulls i towards j
                     ft = 0.0  # along t = (-ny, nx)
                     if model == MODEL_BONDED:
@@ -448,11 +444,7 @@ def touching_walls(e, c, walls):
             d = np.sqrt(dx * dx + dy * dy)
             if c.flags[i, s] & FLAG_LINE:
                 g = group[j]
-                kind, dl, _, _ = _row_separation(row[j], walls.ux[g], walls.uy[g], walls.half[g], -dx, -dy)
-                if kind == 1:
-                    d = dl
-                elif kind == 2:
-                    continue
+                d, _, _ = _row_separation(row[j], walls.ux[g], walls.uy[g], walls.half[g], dx, dy, d, 0.0, 0.0)
             out[i, s] = d < R
     return out
 

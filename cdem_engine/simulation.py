@@ -177,7 +177,6 @@ class Simulation:
         self.row_shapes = self.boundary.row_shapes()
         self._forces_now()
         self.base_friction = None
-        self.wall_force_step = None  # the step of the wall forces the boundary holds
         if write and base_test.wanted(p, self.steps_run):
             self.base_friction = effective_base_friction(p, progress=progress)
         if write:
@@ -233,6 +232,7 @@ class Simulation:
         s = self.state
         sed = self.sedimentation
         total = self.displacement_of(self.deform_total)
+        measured = self.base_friction  # the base-friction test's figures, when the run measured them
         summary = {
             "generator": "cdem-engine", "elements": int(s.n), "wall_elements": int(s.wall.sum()),
             "free_elements": int(self.n_free), "width_m": d.width_m, "height_m": d.height_m,
@@ -252,9 +252,9 @@ class Simulation:
             "breaking_strain": p.breaking_strain, "wall_friction": p.wall_friction, "wall_cohesion": p.wall_cohesion,
             "base_friction": d.base_friction, "base_cohesion": d.base_cohesion_n, "base": p.base,
             "side_walls": p.side_walls,
-            "effective_base_friction": self.base_friction.effective if self.base_friction else None,
-            "effective_base_friction_sd": self.base_friction.sd if self.base_friction else None,
-            "effective_base_friction_normal_stress_pa": self.base_friction.normal_stress_pa if self.base_friction else None,
+            "effective_base_friction": measured.effective if measured else None,
+            "effective_base_friction_sd": measured.sd if measured else None,
+            "effective_base_friction_normal_stress_pa": measured.normal_stress_pa if measured else None,
             "boundary": p.boundary, "fault_dip": p.fault_dip, "fault_position": p.fault_position,
             "listric": p.listric, "fault_file": p.fault_file,
             "inversion_at": p.inversion_at, "confining_pressure": p.confining_pressure,
@@ -304,7 +304,7 @@ class Simulation:
         path = runfolder.write_increment(self.folder, self.number, self.step, self.step * self.derived.dt_s,
                                          displacement, cols)
         self.boundary.after_increment(self.folder, self.number, self.step, s, displacement)
-        if self.boundary.wall_force is not None and self.wall_force_step == self.step:
+        if self.boundary.wall_force is not None:
             self.write_wall_forces(displacement)
         self.save_checkpoint()
         return path
@@ -370,9 +370,8 @@ class Simulation:
                 mid = True
             else:
                 mid = False
-        if stress_at_end:
-            self.boundary.wall_force = (self.wall_fx.sum(axis=0), self.wall_fy.sum(axis=0))
-            self.wall_force_step = self.step + nsteps
+        # the forces on the walls now, or none (they come with the stress)
+        self.boundary.wall_force = (self.wall_fx.sum(axis=0), self.wall_fy.sum(axis=0)) if stress_at_end else None
         self.step += nsteps
         if rest:
             self.paused += nsteps
