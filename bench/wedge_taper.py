@@ -53,8 +53,13 @@ QUICK_PHI_DEG = 30.0
 
 
 def engine(sets, out):
-    """``cdem-engine run`` of these --set values into ``out`` (kept when it completed before)."""
-    if os.path.exists(os.path.join(out, "run_complete.txt")):
+    """``cdem-engine run`` of these --set values into ``out`` (kept when it completed before with the same
+    runtime)."""
+    from cdem_engine.runtime import format_runtime, read_runtime
+
+    wanted = format_runtime(read_runtime(None, sets), "")
+    done_before = os.path.join(out, "run_complete.txt")
+    if os.path.exists(done_before) and format_runtime(read_runtime(os.path.join(out, "runtime.txt")), "") == wanted:
         return out
     exe = os.path.join(os.path.dirname(sys.executable), "cdem-engine")
     cmd = [exe, "run", "--out", out, "--no-progress"] + sum((["--set", s] for s in sets), [])
