@@ -9,6 +9,7 @@ arrays unpacked from a tuple argument (tests/engine/test_state.py).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numba.core import types
 from numba.experimental import structref
 
@@ -37,7 +38,22 @@ def record_type(name: str, fields, doc: str, module: str = __name__):
                                   {"preprocess_fields": _unliteral_fields, "__module__": module}))
     proxy = type(name, (structref.StructRefProxy,), {"__doc__": doc, "__module__": module})
     structref.define_proxy(proxy, typ, list(fields))
+    proxy.__new__ = _cached_constructor(proxy)
     return typ, proxy
+
+
+def _cached_constructor(proxy):
+    """``proxy(*fields)`` through a constructor compiled once for all processes: numba's own
+    (``StructRefProxy.__new__``) is compiled anew in every process, 2.2 s of a small run's 3.5 s."""
+
+    @njit(cache=True)
+    def construct(*fields):
+        return proxy(*fields)
+
+    def new(cls, *fields):
+        return construct(*fields)
+
+    return new
 
 
 #: the contact law's constants: name -> (Python type, default, meaning with units)

@@ -14,6 +14,7 @@ import math
 import os
 import re
 from dataclasses import dataclass, fields
+from pathlib import Path
 
 from cdem_engine.records import LAW_CODES, MODEL_CODES
 from cdem_post.errors import CdemInputError
@@ -204,7 +205,7 @@ def read_runtime(path: str | os.PathLike | None, overrides: list[str] | None = N
     lines: dict[str, str] = {}
     if path is not None:
         try:
-            text = open(path, encoding="utf-8").read()
+            text = Path(path).read_text(encoding="utf-8")
         except FileNotFoundError:
             raise CdemInputError("no such runtime file", path) from None
         for no, raw in enumerate(text.splitlines(), 1):

@@ -2,12 +2,26 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cdem_post.shared import runfolder
+
+if int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")) > 1:
+    # Several pytest workers fill the cores already: each runs its kernels on one numba thread (the
+    # tests that compare thread counts set theirs), and OpenMP threads of the processes the tests start
+    # sleep instead of spinning while they wait (spinning threads of one process take the cores the
+    # other worker needs: the engine's tests took 104 s on 2 cores spinning, 80 s passive, 65 s on one
+    # thread). A process a test starts with a plain environment of its own behaves as a user's does.
+    import numba
+
+    from cdem_post.shared import threads  # noqa: F401  (the threading layer is chosen before the pool starts)
+
+    os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+    numba.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO.parent / "shared" / "data"
