@@ -18,7 +18,7 @@ against the answers.
     python bench/structure_benchmark.py [--models 300] [--wedges 30] [--seed 2026] [--small] [--jobs 2]
                                         [--figures DIR] [--csv PATH] [--quick]
 
-``--quick``: 12 small models and 2 wedges. Last line ``structure_benchmark_f1: X``.
+``--quick``: 4 small models and a wedge, in this process. Last line ``structure_benchmark_f1: X``.
 """
 
 from __future__ import annotations
@@ -132,7 +132,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args(argv)
     if a.quick:
-        a.models, a.wedges, a.small = 12, 2, True
+        a.models, a.wedges, a.small, a.jobs = 4, 1, True, 1
     import pandas as pd
 
     t0 = time.perf_counter()

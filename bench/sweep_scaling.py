@@ -32,16 +32,17 @@ def main(argv=None) -> None:
     ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so that the bench cannot rot")
     args = ap.parse_args(argv)
     settings, frictions = SETTINGS, FRICTIONS
-    if args.quick:  # two tiny runs
+    warm_settings = ["total_time=30", "equilibration_time=10", "display_interval=5"]
+    if args.quick:  # two tiny runs, warmed by a third
         settings = ["width=3", "height=1.5", "unit_scaling=100", "total_time=30", "equilibration_time=15",
                     "display_interval=2"]
-        frictions = FRICTIONS[:2]
+        frictions, warm_settings = FRICTIONS[:2], settings
     work = tempfile.mkdtemp(prefix="cdem-sweep-bench-")
     try:
         variants = [Variant(f"mu{f}", {"friction": str(f)}, tuple(settings + [f"friction={f}"])) for f in frictions]
         sweep = Sweep(base=None, variants=variants, varied_keys=["friction"])
-        warm = run_one(None, ("total_time=30", "equilibration_time=10", "display_interval=5"),
-                       os.path.join(work, "warm"), 1)  # the packed assembly cache and numba's cache
+        # the packed assembly of the runs' box, and numba's cache
+        warm = run_one(None, tuple(warm_settings), os.path.join(work, "warm"), 1)
         assert warm["status"] == "done", warm
         t = time.perf_counter()
         seq = [run_one(None, v.settings, os.path.join(work, "seq", v.name), 1) for v in variants]

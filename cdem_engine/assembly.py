@@ -22,6 +22,7 @@ is cut to the set-up's width and height).
 
 from __future__ import annotations
 
+import io
 import os
 
 import numpy as np
@@ -95,6 +96,31 @@ def relaxed_packing(width_m: float, height_m: float, radii_m, fraction: float, r
         y = np.clip(y + my, r, None if settle else height_m - r)
         if floor is not None:
             y = np.maximum(y, floor(x) + r)
+    return x, y, r
+
+
+def cached_relaxed_packing(width_m: float, height_m: float, radii_m, fraction: float, seed: int,
+                           fractions=RADIUS_FRACTIONS):
+    """:func:`relaxed_packing` of a box (no settling) with ``numpy.random.default_rng(seed)``, kept in
+    :func:`cache_dir` (exact floats, .npy): a box of 1,300 disks takes 1.5 s to pack, and kinematic and
+    synthetic models (several faults on one packing, the structure benchmark's hundreds of models, the
+    same members in a test and a tutorial) meet the same packings again."""
+    import hashlib
+
+    radii = np.asarray(radii_m, dtype=float)
+    key = ",".join(float(v).hex() for v in (width_m, height_m, fraction, *radii, *np.asarray(fractions, float)))
+    digest = hashlib.sha256(f"{key};{int(seed)}".encode()).hexdigest()[:20]
+    path = os.path.join(cache_dir(), f"relaxed_v{PACKING_VERSION}_seed{int(seed)}_{digest}.npy")
+    try:
+        x, y, r = np.load(path)
+        return x, y, r
+    except (OSError, ValueError):
+        pass
+    x, y, r = relaxed_packing(width_m, height_m, radii, fraction, np.random.default_rng(seed), fractions=fractions)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    buffer = io.BytesIO()
+    np.save(buffer, np.stack([x, y, r]))
+    atomic_write(path, buffer.getvalue())
     return x, y, r
 
 

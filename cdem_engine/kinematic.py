@@ -30,7 +30,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial import cKDTree
 
-from cdem_engine.assembly import relaxed_packing
+from cdem_engine.assembly import cached_relaxed_packing
 from cdem_engine.constants import RADII_UNITS, RADIUS_FRACTIONS
 from cdem_engine.synthetic import wall_elements
 from cdem_post.shared.model import PREGROWTH_LAYERS
@@ -80,7 +80,7 @@ def _elements(kind, width_r, height_r, radius_m, seed):
         x, y = x[keep] + rng.normal(0, 0.03 * r, keep.sum()), y[keep] + rng.normal(0, 0.03 * r, keep.sum())
         return x, y, rng.uniform(0.95 * r, r, x.size)  # overlapping by up to 5 %, as a DEM assembly does
     radii = np.array(RADII_UNITS) / RADII_UNITS[-1] * a.radius_m
-    return relaxed_packing(a.width_m, a.height_m, radii, 0.80, rng, fractions=RADIUS_FRACTIONS)
+    return cached_relaxed_packing(a.width_m, a.height_m, radii, 0.80, a.seed, fractions=RADIUS_FRACTIONS)
 
 
 @dataclass(frozen=True)

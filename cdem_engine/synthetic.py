@@ -37,7 +37,7 @@ from functools import lru_cache
 import numpy as np
 
 from cdem_post.shared import runfolder
-from cdem_engine.assembly import relaxed_packing
+from cdem_engine.assembly import cached_relaxed_packing
 from cdem_engine.constants import RADII_UNITS
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.model import PREGROWTH_LAYERS
@@ -194,8 +194,7 @@ def expected_faults(p: SyntheticFault, horizons=None, end_fraction: float = 0.2)
 def _packing(width_m: float, height_m: float, unit_scaling_m: float, fraction: float, seed: int):
     """The packing of a synthetic run, kept for the next run of the same box (faults of several kinds
     over one packing: each takes seconds to pack)."""
-    return relaxed_packing(width_m, height_m, np.array(RADII_UNITS) * unit_scaling_m, fraction,
-                           np.random.default_rng(seed))
+    return cached_relaxed_packing(width_m, height_m, np.array(RADII_UNITS) * unit_scaling_m, fraction, seed)
 
 
 def write_synthetic(folder: str | os.PathLike, p: SyntheticFault = SyntheticFault()) -> str:

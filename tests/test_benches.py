@@ -21,7 +21,7 @@ BENCHES = sorted(p.name for p in BENCH.glob("*.py"))
 
 def _run_quick(name: str, folder: Path) -> subprocess.CompletedProcess:
     folder.mkdir()
-    env = dict(os.environ, CDEM_CACHE_DIR=os.environ.get("CDEM_CACHE_DIR", str(folder / "cache")), MPLBACKEND="Agg")
+    env = dict(os.environ, CDEM_CACHE_DIR=os.environ.get("CDEM_CACHE_DIR", str(folder.parent / "cache")), MPLBACKEND="Agg")
     env.pop("NUMBA_NUM_THREADS", None)
     # as `.venv/bin/python bench/X.py` runs in a plain shell: the environment's scripts are not on PATH
     here = os.path.abspath(os.path.dirname(sys.executable))
