@@ -8,7 +8,7 @@ import sys
 from cdem_engine import __version__
 from cdem_post.errors import CdemInputError
 from cdem_post.shared import runfolder
-from cdem_post.shared.commands import Commands
+from cdem_post.shared.commands import Commands, exit_now
 
 EPILOG = """examples:
   cdem-engine init --scenario normal-fault > nf.txt      # a fully commented runtime file
@@ -333,5 +333,11 @@ def main(argv: list[str] | None = None) -> int:
     return command.main(argv, "interrupted; every increment written so far is complete (continue with --resume)")
 
 
+def console() -> None:
+    """The console script: :func:`main`, then the process ends at once
+    (:func:`cdem_post.shared.commands.exit_now`)."""
+    exit_now(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -9,7 +9,7 @@ import sys
 
 from cdem_post import __version__
 from cdem_post.errors import CdemInputError
-from cdem_post.shared.commands import Commands
+from cdem_post.shared.commands import Commands, exit_now
 from cdem_post.shared.defaults import DEFAULT_LAG, DEFAULT_MAX_CONDITION, TABLES
 
 EPILOG = """examples:
@@ -837,5 +837,11 @@ def main(argv: list[str] | None = None) -> int:
     return command.main(argv)
 
 
+def console() -> None:
+    """The console script: :func:`main`, then the process ends at once
+    (:func:`cdem_post.shared.commands.exit_now`)."""
+    exit_now(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -22,6 +22,10 @@ FIGURES = (
 )
 
 
+#: zlib level of the report's PNGs: 1 writes them about four times faster than 6 (PIL's default); the
+#: sample's report is 2.82 MB of PNGs either way (flat colours compress at any level)
+PNG_LEVEL = 1
+
 #: at most this many increments are measured for the report's structure section (evenly spaced, the last
 #: one always among them)
 STRUCTURE_INCREMENTS = 60
@@ -43,13 +47,14 @@ def _structure_section(run: Run, out_dir: str, paths: list[str]) -> str:
     folder = os.path.join(out_dir, "structure")
     paths += write_structure(res, folder)
     render_png(run, os.path.join(out_dir, "faults.png"), -1, color="gamma_max", faults=True, horizons=True,
-               structure=res)
+               structure=res, compress_level=PNG_LEVEL)
     paths.append(os.path.abspath(os.path.join(out_dir, "faults.png")))
-    render_png(run, os.path.join(out_dir, "slip.png"), -1, color="neighbour_slip", faults=True, structure=res)
+    render_png(run, os.path.join(out_dir, "slip.png"), -1, color="neighbour_slip", faults=True, structure=res,
+               compress_level=PNG_LEVEL)
     paths.append(os.path.abspath(os.path.join(out_dir, "slip.png")))
     fig = Figure(figsize=(7, 4), layout="constrained")
     plot_throw_history(fig.add_subplot(), res)
-    fig.savefig(os.path.join(out_dir, "throw.png"), dpi=110)
+    fig.savefig(os.path.join(out_dir, "throw.png"), dpi=110, pil_kwargs={"compress_level": PNG_LEVEL})
     paths.append(os.path.abspath(os.path.join(out_dir, "throw.png")))
     last = res.faults[res.faults["increment"] == picks[-1]].drop(columns=["geometry"])
     cols = ["fault", "x_top_m", "y_top_m", "dip_deg", "dip_sd_deg", "dip_top_deg", "dip_base_deg", "dips_towards",
@@ -135,7 +140,7 @@ def make_report(run: Run, out_dir, animation: bool = True, progress: bool | None
                                                                              "stress_axes": True})] if stress else [])
     for name, title, kw in figures:
         path = os.path.join(out_dir, name)
-        render_png(run, path, -1, **kw)
+        render_png(run, path, -1, compress_level=PNG_LEVEL, **kw)
         paths.append(os.path.abspath(path))
         items.append((name, title))
     structure_html = _structure_section(run, out_dir, paths)

@@ -9,8 +9,8 @@ from cdem_post.shared.progress import tracked
 
 from cdem_post.errors import CdemInputError
 from cdem_post.render import elements as el
-from cdem_post.analysis.quantities import display_values, label
-from cdem_post.render.figure import draw_increment, figure_size, fixed_axes
+from cdem_post.analysis.quantities import display_values
+from cdem_post.render.figure import Preview, figure_size
 from cdem_post.run import Run
 
 
@@ -37,28 +37,19 @@ def animate(run: Run, path, color: str = "layer", reference="total", odd_only: b
     ``quality`` 1–10 sets the resolution (dpi 50–140) and, for GIFs, the palette (32–256 colours).
     One colour normalisation is used for all frames so that colours compare across frames.
     """
-    from matplotlib.figure import Figure
-
     path = os.fspath(path)
     check_output(path, quality, fps)
     frames = frame_indices(run, odd_only)
     norm = None
     if color != "layer":
         cmap, norm = el.quantity_norm(color, display_values(run, frames[-1], color, reference))
-    dpi = int(50 + (quality - 1) * 10)
     size = figure_size(run, frames[-1], 8.0)
-    # the view of the last frame (the most deformed) holds every frame
-    images = []
+    # one figure for every frame (no new axes, ticks or layout per frame); the view of the last frame
+    # (the most deformed) holds every frame
+    preview = Preview(color, reference, dpi=int(50 + (quality - 1) * 10), resize=float("inf"), norm=norm, **draw_kw)
     last = run[frames[-1]]
-    for i in tracked(frames, len(frames), "animate", "frame", progress, leave=False):
-        fig = Figure(figsize=size)
-        ax, cax = fixed_axes(fig, colorbar=norm is not None)
-        scene = draw_increment(ax, run, i, color, reference, norm=norm, **draw_kw)
-        el.frame_limits(ax, last, pad_m=0.0)
-        if scene.colorbar_mappable is not None:
-            fig.colorbar(scene.colorbar_mappable, cax=cax, label=label(color))
-        fig.set_dpi(dpi)
-        images.append(_rgb(fig))
+    images = [_rgb(preview.draw(run, i, size=size, view=last))
+              for i in tracked(frames, len(frames), "animate", "frame", progress, leave=False)]
     return write_frames(images, path, fps, quality)
 
 
@@ -80,17 +71,22 @@ def check_output(path, quality: int, fps: float, still_ok: bool = False) -> str:
 def write_frames(images: list[np.ndarray], path, fps: float, quality: int) -> str:
     """Encode RGB frames into a .gif (Pillow; ``quality`` sets the palette, 32–256 colours) or .mp4,
     atomically; returns the absolute path."""
-    import imageio.v3 as iio
-
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
     tmp = path + ".part" + ext
     try:
         if ext == ".gif":
+            from PIL import Image
+
+            # each frame's palette by Pillow's fast octree (seven times faster than the median cut it
+            # uses by default: 0.06 against 0.4 s for 13 frames of 720 x 532, mean error 0.5 %)
             colours = int(32 + (quality - 1) * (256 - 32) / 9)
-            iio.imwrite(tmp, np.stack(images), plugin="pillow", duration=1000.0 / fps, loop=0,
-                        palettesize=colours)
+            frames = [Image.fromarray(a).quantize(colours, method=Image.Quantize.FASTOCTREE) for a in images]
+            frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=1000.0 / fps,
+                           loop=0)
         else:
+            import imageio.v3 as iio
+
             iio.imwrite(tmp, np.stack(images), plugin="FFMPEG", fps=fps)
         os.replace(tmp, path)
     finally:

@@ -150,12 +150,14 @@ class Preview:
         self.resize, self.draw_kw = resize, draw_kw
         self._fig = self._size = self._scene = None
 
-    def write(self, run: Run, path, current=-1) -> str:
-        """Draw increment ``current`` of ``run`` and save it to ``path``; returns the path."""
+    def draw(self, run: Run, current=-1, size=None, view=None):
+        """Draw increment ``current`` of ``run`` on the kept figure and return the figure. ``size``: the
+        figure's size in inches (default the model's :func:`figure_size`); ``view``: an increment whose
+        frame the axes show (an animation shows every frame in its last one's)."""
         from matplotlib.figure import Figure
 
         i = resolve_index(run, current)
-        size = figure_size(run, i)
+        size = size or figure_size(run, i)
         if self._fig is None or abs(size[1] - self._size[1]) > self.resize * self._size[1]:
             self._fig, self._size, self._scene = Figure(figsize=size), size, None
             self._ax, self._cax = fixed_axes(self._fig, colorbar=self.color != "layer")
@@ -166,9 +168,16 @@ class Preview:
             if self._cax is not None:
                 self._cax.clear()
         self._scene = draw_increment(self._ax, run, i, self.color, self.reference, **self.draw_kw)
+        if view is not None:
+            el.frame_limits(self._ax, view, pad_m=0.0)
         if self._scene.colorbar_mappable is not None:
             self._fig.colorbar(self._scene.colorbar_mappable, cax=self._cax, label=label(self.color))
-        _savefig(self._fig, path, self.dpi, self.compress_level)
+        self._fig.set_dpi(self.dpi)
+        return self._fig
+
+    def write(self, run: Run, path, current=-1) -> str:
+        """Draw increment ``current`` of ``run`` and save it to ``path``; returns the path."""
+        _savefig(self.draw(run, current), path, self.dpi, self.compress_level)
         return str(path)
 
 

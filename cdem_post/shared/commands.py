@@ -10,6 +10,26 @@ import sys
 from cdem_post.errors import CdemInputError
 
 
+def exit_now(code: int):
+    """End a console command's process with ``code`` without the interpreter's teardown of every module and
+    object it loaded (0.7-1.2 s after ``cdem-post report``, an eighth of it; a share of every short command):
+    the exit handlers run and the standard streams are flushed first. While a thread that is not a daemon
+    still runs, the normal exit waits for it instead."""
+    import atexit
+    import threading
+
+    main = threading.main_thread()
+    if any(t is not main and t.is_alive() and not t.daemon for t in threading.enumerate()):
+        sys.exit(code)
+    atexit._run_exitfuncs()  # logging's shutdown, multiprocessing's joins, temporary folders' removal
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 class Commands:
     """A command line's commands, in the order of ``--help``.
 
