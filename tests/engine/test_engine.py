@@ -555,3 +555,19 @@ def test_a_run_in_a_job_log_writes_plain_progress_lines(tmp_path, capsys):
     assert any(line.startswith("cdem-engine equilibration: ") and "ETA" in line for line in lines)
     assert any(line.startswith("cdem-engine deformation: ") and "M element-steps/s" in line for line in lines)
     assert "100%" in lines[-1] and "done in" in lines[-1]
+
+
+def test_a_relaxed_packing_is_kept_in_the_cache_exactly(monkeypatch, tmp_path):
+    """Kinematic and synthetic models' packings: packed once per box and seed, read back bit for bit."""
+    from cdem_engine import assembly
+
+    monkeypatch.setenv("CDEM_CACHE_DIR", str(tmp_path))
+    radii = np.array([50.0, 75.0, 100.0, 125.0])
+    direct = assembly.relaxed_packing(2000.0, 1000.0, radii, 0.8, np.random.default_rng(7))
+    first = assembly.cached_relaxed_packing(2000.0, 1000.0, radii, 0.8, 7)
+    other = assembly.cached_relaxed_packing(2000.0, 1000.0, radii, 0.8, 8)
+    assert all(np.array_equal(a, b) for a, b in zip(first, direct)) and not np.array_equal(first[0], other[0])
+    assert len(os.listdir(tmp_path)) == 2
+    monkeypatch.setattr(assembly, "relaxed_packing", lambda *a, **k: pytest.fail("packed again"))
+    again = assembly.cached_relaxed_packing(2000.0, 1000.0, radii, 0.8, 7)
+    assert all(np.array_equal(a, b) for a, b in zip(again, direct))

@@ -60,3 +60,23 @@ def test_version_and_help():
     assert proc.returncode == 0 and "cdem-post" in proc.stdout
     proc = run_cli("import", "--help")
     assert proc.returncode == 0 and "examples:" in proc.stdout
+
+
+def test_a_console_command_ends_at_once_with_its_code_output_and_exit_handlers(tmp_path):
+    """``exit_now`` (the console scripts' end): the exit code, the buffered output and the exit handlers'
+    work arrive; a thread still running (not a daemon) is waited for."""
+    import subprocess
+    import sys
+
+    code = ("import atexit, sys, threading, time\n"
+            "from cdem_post.shared.commands import exit_now\n"
+            "atexit.register(lambda: print('handler ran', file=sys.stderr))\n"
+            "if len(sys.argv) > 1:\n"
+            "    threading.Thread(target=lambda: (time.sleep(0.5), open(sys.argv[1], 'w').write('done'))).start()\n"
+            "print('buffered', end='')\n"
+            "exit_now(3)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (out.returncode, out.stdout, out.stderr.strip()) == (3, "buffered", "handler ran")
+    marker = tmp_path / "thread.txt"
+    out = subprocess.run([sys.executable, "-c", code, str(marker)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 3 and marker.read_text() == "done"

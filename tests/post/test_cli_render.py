@@ -74,3 +74,30 @@ def test_view_needs_a_display(monkeypatch, capsys):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["view", SAMPLE]) == 2
     assert "needs a display" in capsys.readouterr().err
+
+
+def test_each_animation_frame_is_a_fresh_figures_drawing(tmp_path):
+    """The animation draws every frame on one kept figure: frame k is what a new figure of increment k,
+    in the last increment's view and with the animation's colour limits, gives (both through the same GIF
+    palette step)."""
+    from matplotlib.figure import Figure
+
+    import cdem_post
+    from cdem_post.analysis.quantities import display_values, label
+    from cdem_post.render import elements as el
+    from cdem_post.render.animate import _rgb, animate, write_frames
+    from cdem_post.render.figure import draw_increment, figure_size, fixed_axes
+
+    run = cdem_post.open(SAMPLE)
+    animate(run, tmp_path / "a.gif", color="gamma_max", quality=3, progress=False)
+    frames = iio.imread(tmp_path / "a.gif", index=None)
+    _, norm = el.quantity_norm("gamma_max", display_values(run, len(run) - 1, "gamma_max", "total"))
+    for k in (4, 9):
+        fig = Figure(figsize=figure_size(run, len(run) - 1, 8.0))
+        ax, cax = fixed_axes(fig, colorbar=True)
+        scene = draw_increment(ax, run, k, "gamma_max", norm=norm)
+        el.frame_limits(ax, run[len(run) - 1], pad_m=0.0)
+        fig.colorbar(scene.colorbar_mappable, cax=cax, label=label("gamma_max"))
+        fig.set_dpi(70)
+        write_frames([_rgb(fig)], tmp_path / f"fresh{k}.gif", 5.0, 3)
+        np.testing.assert_array_equal(frames[k], iio.imread(tmp_path / f"fresh{k}.gif", index=None)[0])
