@@ -208,11 +208,11 @@ def main(argv=None) -> int:
     from cdem_post.shared.cluster import close_client, make_client
 
     times = {}
-    for name in names:
-        wall = run_ensemble(args.out, name, args.seeds, extra, args.workers, args.scheduler)
-        times[name] = {"ensemble_wall_s": wall}
-    client = make_client(args.scheduler, args.workers, 1)  # one cluster measures every set-up
+    client = make_client(args.scheduler, args.workers, 1)  # one cluster runs and measures every set-up
     try:
+        for name in names:
+            wall = run_ensemble(args.out, name, args.seeds, extra, args.workers, client.scheduler.address)
+            times[name] = {"ensemble_wall_s": wall}
         for name in names:
             t0 = time.perf_counter()
             cdem_post.ensemble(os.path.join(args.out, name), SETUPS[name][2],
