@@ -199,19 +199,20 @@ def _range_sums(ax, ay, au, av, lo, hi, xi, yi, ui, vi, r2, acc):
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
-def _strain_kernel(points, cells, min_count, eulerian, light, out, count, sorted_, rot_x):
+def _strain_kernel(cells, min_count, eulerian, light, out, count, sorted_, rot_x):
     """Fit every element of the cell list and derive its strain into ``out``; its last row is the
     fit's condition number, its other rows either every quantity of :data:`QUANTITIES` but
     ``neighbours`` and ``condition_number`` (the angles as their arctangents' arguments, see
     :func:`_finite_strain`), or with ``light`` only :data:`LIGHT` (γmax, dilatation, det F). The
     neighbour counts go to ``count`` (int32).
 
-    ``points`` = (px, py, ux, uy, use): the fit's positions, the displacements and the elements fitted
-    and used as neighbours; ``cells`` = (start, order, cutoff, nx, ny): the cell list (read only; the
-    outputs are arguments of their own).
+    ``cells`` = (start, order, cutoff, nx, ny): the cell list of the elements fitted and used as
+    neighbours (read only; the outputs are arguments of their own); ``sorted_``: their positions and
+    displacements (x, y, ux, uy) in the cell list's order. The caller copies those and fills the
+    unfitted elements' columns (NaN, count 0) with numpy: as loops of this kernel they doubled the
+    time numba's parallel passes take to compile it.
 
-    Elements are visited cell by cell (in parallel over rows of cells) with cell-sorted copies of
-    the arrays (``sorted_``, (4, len(order)) scratch); the candidates of a cell's 3 x 3 block are
+    Elements are visited cell by cell (in parallel over rows of cells); the candidates of a cell's 3 x 3 block are
     gathered once into a small buffer that its elements scan without a branch (a crowded block of
     more than ``_GATHER_MAX`` is scanned in place).
     Sums are taken relative to the element itself so that large coordinates and uniform
@@ -220,26 +221,12 @@ def _strain_kernel(points, cells, min_count, eulerian, light, out, count, sorted
     allocations ask the kernel for huge pages: half the page-fault time of allocating them here;
     the scratch is reused from call to call.)
     """
-    px, py, ux, uy, use = points
     start, order, cutoff, nx, ny = cells
-    n = px.shape[0]
-    m = order.shape[0]
     rows = out.shape[0]  # the condition number is the last
-    for i in prange(n):
-        if not use[i]:
-            for q in range(rows):
-                out[q, i] = np.nan
-            count[i] = 0
     sx = sorted_[0]
     sy = sorted_[1]
     su = sorted_[2]
     sv = sorted_[3]
-    for k in prange(m):
-        j = order[k]
-        sx[k] = px[j]
-        sy[k] = py[j]
-        su[k] = ux[j]
-        sv[k] = uy[j]
     r2 = cutoff * cutoff
     for cy in prange(ny):
         # the candidates of a cell (its 3 x 3 block) are copied once into a small contiguous buffer
@@ -393,8 +380,13 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
         work = scratch(4 * m + n)  # the cell-sorted copies (4, m), then the rotation's arctangent x (n)
         rot_x = work[4 * m:]
         px, py, ux, uy = (read_only(a) for a in (px, py, ux, uy))  # one compiled kernel for stored and new arrays
-        _strain_kernel((px, py, ux, uy, use), (start, order, float(cutoff), nx, ny), int(min_count),
-                       frame == "eulerian", light, out, count, work[:4 * m].reshape(4, m), rot_x)
+        sorted_ = work[:4 * m].reshape(4, m)
+        for row, a in zip(sorted_, (px, py, ux, uy)):
+            np.take(a, order, out=row)
+        out[:, ~use] = np.nan
+        count[~use] = 0
+        _strain_kernel((start, order, float(cutoff), nx, ny), int(min_count), frame == "eulerian", light, out, count,
+                       sorted_, rot_x)
         if not light:
             _angles(out, rot_x)
     rows = iter(out)

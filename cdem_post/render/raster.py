@@ -35,51 +35,57 @@ def paint_disks(height, width, px, py, rx, ry, rgba, nbands=4):
     nbands = max(min(height, nbands), 1)
     rows = (height + nbands - 1) // nbands
     for b in prange(nbands):
-        r0 = b * rows
-        r1 = min(r0 + rows, height)
-        if r0 >= r1:
-            continue
-        acc = np.zeros((r1 - r0, width, 4), np.float32)  # premultiplied colour, alpha
-        for k in range(px.size):
-            a0 = rgba[k, 3]
-            ax_ = rx[k]
-            ay_ = ry[k]
-            if a0 <= 0.0 or ax_ <= 0.0 or ay_ <= 0.0:
-                continue
-            cx = px[k]
-            cy = py[k]
-            i0 = max(int(math.floor(cy - ay_ - 1.0)), r0)
-            i1 = min(int(math.ceil(cy + ay_ + 1.0)), r1)
-            j0 = max(int(math.floor(cx - ax_ - 1.0)), 0)
-            j1 = min(int(math.ceil(cx + ax_ + 1.0)), width)
-            if i0 >= i1 or j0 >= j1:
-                continue
-            rmin = min(ax_, ay_)
-            r, g, bl = rgba[k, 0], rgba[k, 1], rgba[k, 2]
-            for i in range(i0, i1):
-                dy = (i + 0.5 - cy) / ay_
-                ia = i - r0
-                for j in range(j0, j1):
-                    dx = (j + 0.5 - cx) / ax_
-                    cov = (1.0 - math.sqrt(dx * dx + dy * dy)) * rmin + 0.5
-                    if cov <= 0.0:
-                        continue
-                    a = a0 * min(cov, 1.0)
-                    keep = 1.0 - a
-                    acc[ia, j, 0] = r * a + acc[ia, j, 0] * keep
-                    acc[ia, j, 1] = g * a + acc[ia, j, 1] * keep
-                    acc[ia, j, 2] = bl * a + acc[ia, j, 2] * keep
-                    acc[ia, j, 3] = a + acc[ia, j, 3] * keep
-        for ia in range(r1 - r0):
-            i = r0 + ia
-            for j in range(width):
-                a = acc[ia, j, 3]
-                if a <= 0.0:
-                    continue
-                for c in range(3):
-                    out[i, j, c] = np.uint8(min(acc[ia, j, c] / a, 1.0) * 255.0 + 0.5)
-                out[i, j, 3] = np.uint8(min(a, 1.0) * 255.0 + 0.5)
+        _paint_band(out, b * rows, min(b * rows + rows, height), px, py, rx, ry, rgba)
     return out
+
+
+@njit(cache=True)
+def _paint_band(out, r0, r1, px, py, rx, ry, rgba):
+    """Paint rows ``r0:r1`` of ``out`` (:func:`paint_disks`; a function of its own, so that numba's
+    parallel passes see a loop of one call: the kernel compiles in a fraction of the time)."""
+    if r0 >= r1:
+        return
+    width = out.shape[1]
+    acc = np.zeros((r1 - r0, width, 4), np.float32)  # premultiplied colour, alpha
+    for k in range(px.size):
+        a0 = rgba[k, 3]
+        ax_ = rx[k]
+        ay_ = ry[k]
+        if a0 <= 0.0 or ax_ <= 0.0 or ay_ <= 0.0:
+            continue
+        cx = px[k]
+        cy = py[k]
+        i0 = max(int(math.floor(cy - ay_ - 1.0)), r0)
+        i1 = min(int(math.ceil(cy + ay_ + 1.0)), r1)
+        j0 = max(int(math.floor(cx - ax_ - 1.0)), 0)
+        j1 = min(int(math.ceil(cx + ax_ + 1.0)), width)
+        if i0 >= i1 or j0 >= j1:
+            continue
+        rmin = min(ax_, ay_)
+        r, g, bl = rgba[k, 0], rgba[k, 1], rgba[k, 2]
+        for i in range(i0, i1):
+            dy = (i + 0.5 - cy) / ay_
+            ia = i - r0
+            for j in range(j0, j1):
+                dx = (j + 0.5 - cx) / ax_
+                cov = (1.0 - math.sqrt(dx * dx + dy * dy)) * rmin + 0.5
+                if cov <= 0.0:
+                    continue
+                a = a0 * min(cov, 1.0)
+                keep = 1.0 - a
+                acc[ia, j, 0] = r * a + acc[ia, j, 0] * keep
+                acc[ia, j, 1] = g * a + acc[ia, j, 1] * keep
+                acc[ia, j, 2] = bl * a + acc[ia, j, 2] * keep
+                acc[ia, j, 3] = a + acc[ia, j, 3] * keep
+    for ia in range(r1 - r0):
+        i = r0 + ia
+        for j in range(width):
+            a = acc[ia, j, 3]
+            if a <= 0.0:
+                continue
+            for c in range(3):
+                out[i, j, c] = np.uint8(min(acc[ia, j, c] / a, 1.0) * 255.0 + 0.5)
+            out[i, j, 3] = np.uint8(min(a, 1.0) * 255.0 + 0.5)
 
 
 def _is_raster(renderer) -> bool:
