@@ -102,12 +102,13 @@ def runtime_file(folder: str, name: str) -> str:
     return path
 
 
-def run_ensemble(out: str, name: str, seeds: str, extra: list[str], workers: int, scheduler: str | None) -> float:
-    """``cdem-engine ensemble`` of one set-up, as a user starts it; returns its wall time (s)."""
+def run_ensemble(out: str, name: str, seeds: str, extra: list[str], scheduler: str) -> float:
+    """``cdem-engine ensemble`` of one set-up on the Dask scheduler at ``scheduler``, as a user starts it;
+    returns its wall time (s)."""
     sets = SETUPS[name][1] or []
     cmd = [cdem_engine_command(), "ensemble", runtime_file(out, name), "--seeds", seeds, "--out", os.path.join(out, name),
            "--no-progress", *sum((["--set", s] for s in [*sets, *extra]), [])]
-    cmd += ["--scheduler", scheduler] if scheduler else ["--workers", str(workers)]
+    cmd += ["--scheduler", scheduler]
     t0 = time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:
@@ -211,7 +212,7 @@ def main(argv=None) -> int:
     client = make_client(args.scheduler, args.workers, 1)  # one cluster runs and measures every set-up
     try:
         for name in names:
-            wall = run_ensemble(args.out, name, args.seeds, extra, args.workers, client.scheduler.address)
+            wall = run_ensemble(args.out, name, args.seeds, extra, client.scheduler.address)
             times[name] = {"ensemble_wall_s": wall}
         for name in names:
             t0 = time.perf_counter()

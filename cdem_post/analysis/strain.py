@@ -47,7 +47,6 @@ from cdem_post.analysis.displacement import (element_columns, paired_displacemen
                                              resolve_reference)
 from cdem_post.shared.cells import cell_list, masked_bounds
 from cdem_post.shared.scratch import scratch
-from cdem_post.shared.text import read_only
 from cdem_post.errors import CdemInputError
 from cdem_post.shared.defaults import DEFAULT_LAG, DEFAULT_MAX_CONDITION
 from cdem_post.run import Run
@@ -212,9 +211,9 @@ def _strain_kernel(cells, min_count, eulerian, light, out, count, sorted_, rot_x
     unfitted elements' columns (NaN, count 0) with numpy: as loops of this kernel they doubled the
     time numba's parallel passes take to compile it.
 
-    Elements are visited cell by cell (in parallel over rows of cells); the candidates of a cell's 3 x 3 block are
-    gathered once into a small buffer that its elements scan without a branch (a crowded block of
-    more than ``_GATHER_MAX`` is scanned in place).
+    Elements are visited cell by cell (in parallel over rows of cells); the candidates of a cell's
+    3 x 3 block are gathered once into a small buffer that its elements scan without a branch (a
+    crowded block of more than ``_GATHER_MAX`` is scanned in place).
     Sums are taken relative to the element itself so that large coordinates and uniform
     translations cost no precision. Each element writes only its own output column; every entry
     of ``out`` is written exactly once. (The caller allocates the arrays with numpy, whose large
@@ -379,7 +378,6 @@ def fit_strain(px, py, ux, uy, use, cutoff: float, frame: str = "eulerian",
         m = order.size
         work = scratch(4 * m + n)  # the cell-sorted copies (4, m), then the rotation's arctangent x (n)
         rot_x = work[4 * m:]
-        px, py, ux, uy = (read_only(a) for a in (px, py, ux, uy))  # one compiled kernel for stored and new arrays
         sorted_ = work[:4 * m].reshape(4, m)
         for row, a in zip(sorted_, (px, py, ux, uy)):
             np.take(a, order, out=row)

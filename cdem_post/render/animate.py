@@ -46,7 +46,7 @@ def animate(run: Run, path, color: str = "layer", reference="total", odd_only: b
     size = figure_size(run, frames[-1], 8.0)
     # one figure for every frame (no new axes, ticks or layout per frame); the view of the last frame
     # (the most deformed) holds every frame
-    preview = Preview(color, reference, dpi=int(50 + (quality - 1) * 10), resize=float("inf"), norm=norm, **draw_kw)
+    preview = Preview(color, reference, dpi=int(50 + (quality - 1) * 10), norm=norm, **draw_kw)
     last = run[frames[-1]]
     images = [_rgb(preview.draw(run, i, size=size, view=last))
               for i in tracked(frames, len(frames), "animate", "frame", progress, leave=False)]
