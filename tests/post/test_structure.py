@@ -151,11 +151,52 @@ def test_cut_offs_of_a_horizon_offset_by_a_known_throw():
     assert cut["throw_m"] == pytest.approx(throw, abs=1.0)
     assert cut["heave_m"] == pytest.approx(throw / np.tan(dip), abs=2.0)
     assert cut["y_footwall_m"] == pytest.approx(0.0, abs=1.0)
-    assert st.fault_throw([{"horizon": k, "throw_m": v, "heave_m": v / 2} for k, v in enumerate([10, 90, 100, 110, 500])]) \
-        == (110.0, 55.0)  # one absurd cut-off does not make the maximum
-    assert st.fault_throw([{"horizon": 3, "throw_m": 80.0, "heave_m": 30.0}]) == (80.0, 30.0)
-    assert st.fault_throw([{"horizon": 3, "throw_m": 80.0, "heave_m": 30.0},
-                           {"horizon": 4, "throw_m": 90.0, "heave_m": 35.0}]) == (90.0, 35.0)
+
+
+def _walled_fault(throws, heaves, length=2000.0):
+    """A vertical trace from y = 0 down to -length whose walls moved apart by (heave, throw) m, varying
+    linearly from the top value to the base value."""
+    y = np.linspace(0.0, -length, 81)
+    f = rules.MeasuredFault(np.column_stack([np.zeros_like(y), y]), "total",
+                            {"slip_throw_m": throws[0], "slip_heave_m": heaves[0], "slip_throw_sd_m": 1.0,
+                             "slip_heave_sd_m": 2.0, "length_m": length})
+    f.walls_offset = (f.xy, np.column_stack([np.linspace(*heaves, 81), np.linspace(*throws, 81)]))
+    return f
+
+
+def _cut(horizon, y, throw, heave):
+    return {"horizon": horizon, "throw_m": throw, "heave_m": heave, "x_footwall_m": -heave / 2, "y_footwall_m": y,
+            "x_hanging_wall_m": heave / 2, "y_hanging_wall_m": y - throw}
+
+
+def test_a_faults_throw_comes_from_the_horizons_that_agree_with_its_walls_offset():
+    sr = st.StructureRules()
+    planar = _walled_fault((100.0, 100.0), (50.0, 50.0))
+    cuts = [_cut(k, -300.0 * (k + 1), v, v / 2) for k, v in enumerate([10.0, 90.0, 100.0, 110.0, 500.0])]
+    # 10 and 500 m (another fault's offset in the cut-offs, a cut-off in the wrong place) disagree with the
+    # walls' 100 m; the running median of 90, 100, 110 is 100 everywhere
+    out = st.fault_throw(cuts, planar, 50.0, sr)
+    assert (out["throw_m"], out["heave_m"], out["throw_from"], out["horizons_cut"]) == (100.0, 50.0, "horizons", 5)
+    # no horizon agrees: the walls' offset is the fault's throw and heave, with its spread
+    out = st.fault_throw([_cut(3, -500.0, 80.0, 30.0)], _walled_fault((300.0, 300.0), (100.0, 100.0)), 50.0, sr)
+    assert (out["throw_m"], out["heave_m"], out["throw_sd_m"], out["heave_sd_m"], out["throw_from"]) == \
+        (300.0, 100.0, 1.0, 2.0, "displacement")
+    # a listric fault: its walls' offset falls from 200 m of throw at the top to 100 m at the base (and its
+    # heave grows from 40 to 160 m); each horizon agrees with the offset beside its cut-offs, not with the
+    # offset's median along the trace; one more horizon carries another fault's offset
+    listric = _walled_fault((200.0, 100.0), (40.0, 160.0))
+    throw_at = lambda y: 200.0 + 0.05 * y  # noqa: E731  (y <= 0)
+    heave_at = lambda y: 40.0 - 0.06 * y  # noqa: E731
+    cuts = []
+    for k, y in enumerate((-800.0, -1200.0, -1600.0)):
+        t = throw_at(y) / 1.025  # the throw at the cut-offs' middle, y - t / 2
+        cuts.append(_cut(k, y, t, heave_at(y - t / 2)))
+    cuts.append(_cut(3, -1000.0, 400.0, 100.0))
+    out = st.fault_throw(cuts, listric, 50.0, sr)
+    # the running median over the three agreeing horizons gives the middle one's throw to all three
+    assert out["throw_m"] == pytest.approx(cuts[1]["throw_m"]) and out["heave_m"] == pytest.approx(cuts[1]["heave_m"])
+    assert (out["throw_from"], out["horizons_cut"]) == ("horizons", 4)
+    assert out["throw_sd_m"] == pytest.approx(1.4826 * abs(cuts[0]["throw_m"] - cuts[1]["throw_m"]))
 
 
 def test_a_wedge_of_known_slopes():

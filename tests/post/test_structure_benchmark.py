@@ -150,11 +150,13 @@ def test_a_seeded_subset_of_the_benchmark():
         matches += s["matches"]
     recall, precision = tp / (tp + fn), tp / (tp + fp)
     assert tp + fn >= 25
-    # today: recall 0.82, precision 0.92, dip error median 3.2° (95th percentile 9.5°), throw error
-    # median 3 % (48 %), sense right 35 of 36
+    # today: recall 0.82 (36 of 44), precision 0.92, dip error median 0.5° (95th percentile 4.4°), throw
+    # error median 2 % (13 %), heave error median 5 % (20 %), sense right 35 of 36
     assert recall >= 0.80 and precision >= 0.90
     dip = np.array([r["dip_error_deg"] for r in matches])
     throw = np.array([r["throw_error"] for r in matches])
-    assert np.median(dip) <= 3.5 and np.percentile(dip, 95) <= 10.0
-    assert np.median(throw) <= 0.05 and np.percentile(throw, 95) <= 0.5
+    heave = np.array([r["heave_error"] for r in matches if np.isfinite(r["heave_error"])])
+    assert np.median(dip) <= 1.0 and np.percentile(dip, 95) <= 5.0
+    assert np.median(throw) <= 0.03 and np.percentile(throw, 95) <= 0.15
+    assert np.median(heave) <= 0.08 and np.percentile(heave, 95) <= 0.25
     assert np.mean([r["sense_ok"] for r in matches]) >= 0.95

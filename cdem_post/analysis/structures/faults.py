@@ -433,8 +433,11 @@ def _to_outline(top, up, grid: ElementGrid, air_distance, r: float, rules: Struc
     return steps[near[0] if near.size else int(np.argmin(depth))], True
 
 
-def describe(xy, found_in, grid, fields, r, rules) -> MeasuredFault | None:
-    """A trace's measures (module docstring), or None when it is not a fault (rule 5)."""
+def describe(xy, found_in, grid, fields, r, rules, localised: bool = False) -> MeasuredFault | None:
+    """A trace's measures (module docstring), or None when it is not a fault (rule 5); ``localised``:
+    the trace is known to be localised and centred (pieces that passed rule 5, joined), so it is not
+    moved and its zone's width and contrast are measured but not tested (its walls include the zones
+    it crosses)."""
     fr = rules.faults
     xy = unhooked(xy, r)
     if xy[0, 1] < xy[-1, 1]:
@@ -455,7 +458,6 @@ def describe(xy, found_in, grid, fields, r, rules) -> MeasuredFault | None:
         return None
     along = np.median(np.sum(du[ok] * t[mid][ok], axis=1))  # + when the hanging wall went down the dip
     rel = np.median(du[ok], axis=0)
-    rel_sd = 1.4826 * np.median(np.abs(du[ok] - rel), axis=0)  # the walls' offset's spread along the trace
     # the side that went down: the hanging wall's (the side the normals point to) when it fell
     hanging_side = np.sign(np.median(n[mid][ok][:, 0])) or 1.0
     down_to = "+x" if (hanging_side > 0) == (rel[1] < 0) else "-x"
@@ -463,16 +465,26 @@ def describe(xy, found_in, grid, fields, r, rules) -> MeasuredFault | None:
         return None
     # localised: the strain on the trace stands above the strain of its walls, in a narrow zone
     gamma_field = fields["gamma_" + found_in]
-    width = _width(gamma_field, grid, xy[mid], n[mid], r)
-    if width > fr.max_width_r * r:
+    if localised:
+        width = _width(gamma_field, grid, xy[mid], n[mid], r)
+    else:
+        xy, width = recentred(xy, gamma_field, grid, r)
+        t, n = wall_normals(xy)
+        n_pts = len(xy)
+        mid = np.arange(int(0.1 * n_pts), max(int(np.ceil(0.9 * n_pts)), int(0.1 * n_pts) + 2))
+    if width > fr.max_width_r * r and not localised:
         return None
+    # the slip: the walls' offset beyond the zone (inside it a broad zone's walls carry part of the slip)
+    rel, rel_sd, walls_offset = _offset(fields, grid, xy[mid], n[mid], max(side, 0.5 * width + 2.0 * r))
+    if not np.isfinite(rel).all():  # (the walls beyond the zone lie outside the model)
+        rel, rel_sd, walls_offset = _offset(fields, grid, xy[mid], n[mid], side)
     flank = max(fr.contrast_r * r, 0.5 * width + 2.0 * r)  # the walls: beyond the zone
     on = _median(grid.sample(gamma_field, *xy[mid].T))
     walls = _median(np.fmax(grid.sample(gamma_field, *(xy[mid] + flank * n[mid]).T),
                                  grid.sample(gamma_field, *(xy[mid] - flank * n[mid]).T)))
     # a zone wider than narrow_width_r is a fault only where its walls barely strain (a flowing layer's
     # broad shear is not one)
-    if not on >= (fr.min_contrast if width <= fr.narrow_width_r * r else fr.broad_contrast) * walls:
+    if not localised and not on >= (fr.min_contrast if width <= fr.narrow_width_r * r else fr.broad_contrast) * walls:
         return None
     # the top: extended to the surface when it ends just below it
     top_part = part(xy, 0.0, rules.end_fraction)
@@ -487,20 +499,103 @@ def describe(xy, found_in, grid, fields, r, rules) -> MeasuredFault | None:
     if floored and np.hypot(*(base - xy[-1])) > 0:
         xy = np.vstack([xy, base])
     towards = "+x" if xy[-1, 0] >= xy[0, 0] else "-x"
-    if mean_dip(xy) >= rules.subvertical_deg:  # near vertical: which wall is the hanging one is moot
+    # the dip: over the middle of the trace (its ends are the least certain part: a tip curls, the
+    # extension to the surface or the base follows the end's direction)
+    middle = part(dense(xy, 0.25 * r), 0.5 * (1 - rules.dip_middle), 0.5 * (1 + rules.dip_middle))
+    dip = mean_dip(middle)
+    if dip >= rules.subvertical_deg:  # near vertical: which wall is the hanging one is moot
         along = np.nan
     gamma = grid.sample(fields["gamma_total"], *xy.T)
     row = {"x_top_m": xy[0, 0], "y_top_m": xy[0, 1], "x_base_m": xy[-1, 0], "y_base_m": xy[-1, 1],
-           "reaches_surface": reaches, "length_m": polyline_length(xy), "dip_deg": mean_dip(xy),
+           "reaches_surface": reaches, "length_m": polyline_length(xy), "dip_deg": dip,
            "dip_top_deg": dip_of(part(xy, 0.0, rules.end_fraction)),
            "dip_base_deg": dip_of(part(xy, 1.0 - rules.end_fraction, 1.0)),
-           "dip_sd_deg": dip_spread(xy, r), "zone_width_m": width,
+           "dip_sd_deg": dip_spread(middle, r), "zone_width_m": width,
            "dips_towards": towards, "down_to": down_to,
            "sense": "subvertical" if np.isnan(along) else ("normal" if along > 0 else "reverse"),
            "slip_m": float(np.hypot(*rel)), "slip_throw_m": float(abs(rel[1])), "slip_heave_m": float(abs(rel[0])),
            "slip_throw_sd_m": float(rel_sd[1]), "slip_heave_sd_m": float(rel_sd[0]),
            "gamma_max": float(np.nanmedian(gamma)) if np.isfinite(gamma).any() else np.nan}
-    return MeasuredFault(xy, found_in, row)
+    return MeasuredFault(xy, found_in, row, walls_offset)
+
+
+def _direction(xy, lo: float, hi: float) -> np.ndarray:
+    """The unit vector from the start to the end of a polyline's stretch between fractions lo and hi."""
+    p = part(xy, lo, hi)
+    v = p[-1] - p[0]
+    return v / max(np.hypot(*v), 1e-12)
+
+
+def join_pieces(found: list[MeasuredFault], grid, fields, levels: dict, r: float, rules) -> list[MeasuredFault]:
+    """Rule 6: the pieces of one fault joined across a crossing (where two zones overlap, the field has
+    no ridge across either, and each fault's trace stops short of the other's zone).
+
+    Two faults found in the same field are one when they dip the same way within ``join_dip_deg``,
+    have the same sense, the upper one's base lies within ``join_gap_r``·r of the lower one's top,
+    the chord between those ends runs on from both within ``join_chord_deg`` (a fault dragged
+    through a shear zone bends), the field is localised along that chord, and no fault narrower than
+    ``join_across_width_r``·r crosses it (a fault offset by a sharp one is two pieces). The joined
+    trace must be a fault by rule 5. The closest pair is joined first, until no pair is left."""
+    fr = rules.faults
+    chord_cos = np.cos(np.radians(fr.join_chord_deg))
+    out = list(found)
+    tried: set[tuple[int, int]] = set()
+    while True:
+        best = None
+        for a in out:
+            for b in out:
+                if a is b or a.found_in != b.found_in or (id(a), id(b)) in tried:
+                    continue
+                if (a.row["dips_towards"] != b.row["dips_towards"] or a.row["sense"] != b.row["sense"]
+                        or abs(a.row["dip_deg"] - b.row["dip_deg"]) > fr.join_dip_deg):
+                    continue
+                chord = b.xy[0] - a.xy[-1]
+                gap = float(np.hypot(*chord))
+                if not 0 < gap <= fr.join_gap_r * r or (best is not None and gap >= best[0]):
+                    continue
+                c = chord / gap
+                if np.dot(c, _direction(a.xy, 0.7, 1.0)) < chord_cos or np.dot(c, _direction(b.xy, 0.0, 0.3)) < chord_cos:
+                    continue
+                along = a.xy[-1] + np.outer(np.linspace(0, 1, max(int(gap / (0.5 * r)), 2)), chord)
+                field = grid.sample(fields["gamma_" + a.found_in], *along.T)
+                if np.mean(np.nan_to_num(field) >= levels[a.found_in]) < 0.8:
+                    continue
+                if any(g is not a and g is not b and g.row["zone_width_m"] <= fr.join_across_width_r * r
+                       and _distance_to_segment(dense(g.xy, 0.5 * r), a.xy[-1], b.xy[0]) <= r for g in out):
+                    continue  # a narrow fault between the pieces offsets them: two pieces
+                best = (gap, a, b)
+        if best is None:
+            return out
+        _, a, b = best
+        tried.add((id(a), id(b)))
+        # the pieces' last 4 r bend into the crossing: the chord joins them before that
+        trim = max(int(round(4 * r / grid.pixel_m)), 1)
+        a_xy, b_xy = a.xy[:-trim] if len(a.xy) > 2 * trim else a.xy, b.xy[trim:] if len(b.xy) > 2 * trim else b.xy
+        joined = describe(smooth_polyline(np.vstack([a_xy, b_xy]), grid.pixel_m, 0.0), a.found_in, grid, fields, r,
+                          rules, localised=True)
+        if joined is not None:
+            out = [f for f in out if f is not a and f is not b] + [joined]
+
+
+def _distance_to_segment(points, p, q) -> float:
+    """The smallest distance (m) from points to the segment p-q."""
+    d = q - p
+    t = np.clip(((points - p) @ d) / max(d @ d, 1e-12), 0.0, 1.0)
+    return float(np.min(np.hypot(*(points - p - t[:, None] * d).T))) if len(points) else np.inf
+
+
+def _offset(fields, grid: ElementGrid, points, normals, side_m: float):
+    """The walls' relative displacement (hanging wall minus footwall; m) sampled ``side_m`` either side of
+    a trace's points: its median along the trace and its spread (1.4826 × the median absolute
+    deviation), each (x, y), and (points, offsets) where it is known."""
+    hw, fw = points + side_m * normals, points - side_m * normals
+    du = np.column_stack([grid.sample(fields["ux"], *hw.T) - grid.sample(fields["ux"], *fw.T),
+                          grid.sample(fields["uy"], *hw.T) - grid.sample(fields["uy"], *fw.T)])
+    ok = np.isfinite(du).all(axis=1)
+    if not ok.any():
+        return np.full(2, np.nan), np.full(2, np.nan), (points[:0], du[:0])
+    rel = np.median(du[ok], axis=0)
+    return rel, 1.4826 * np.median(np.abs(du[ok] - rel), axis=0), (points[ok], du[ok])
 
 
 def _median(values) -> float:
@@ -510,20 +605,53 @@ def _median(values) -> float:
     return float(np.median(v)) if v.size else np.nan
 
 
-def _width(field, grid: ElementGrid, points, normals, r: float) -> float:
-    """The median full width (m) at half maximum of ``field`` across a trace: along each point's
-    normal, how far the field stays above half its value on the trace, on both sides (at most 20 r)."""
+def _half_widths(field, grid: ElementGrid, points, normals, r: float):
+    """Along each point's normal, how far (m) ``field`` stays above half its value at the point, on the
+    normal's side and on the other (each at most 20 r; outside the model ends the zone too), and that
+    value."""
     offsets = np.arange(0.25, 20.0, 0.25) * r
     centre = grid.sample(field, *points.T)
-    width = np.zeros(len(points))
-    for sign in (-1.0, 1.0):
+    sides = []
+    for sign in (1.0, -1.0):
         at = points[:, None, :] + sign * offsets[None, :, None] * normals[:, None, :]  # (points, offsets, 2)
         samples = grid.sample(field, at[..., 0].ravel(), at[..., 1].ravel()).reshape(len(points), len(offsets))
         below = ~(samples > 0.5 * centre[:, None])  # NaN (outside the model) ends the zone too
         first = np.where(below.any(axis=1), below.argmax(axis=1), len(offsets) - 1)
-        width += offsets[first]
+        sides.append(offsets[first])
+    return sides[0], sides[1], centre
+
+
+def _width(field, grid: ElementGrid, points, normals, r: float) -> float:
+    """The median full width (m) at half maximum of ``field`` across a trace (:func:`_half_widths`)."""
+    plus, minus, centre = _half_widths(field, grid, points, normals, r)
     ok = np.isfinite(centre)
-    return float(np.median(width[ok])) if ok.any() else np.inf
+    return float(np.median((plus + minus)[ok])) if ok.any() else np.inf
+
+
+def recentred(xy, field, grid: ElementGrid, r: float, run_r: float = 8.0) -> tuple[np.ndarray, float]:
+    """A trace (resampled evenly) moved onto the middle of its zone, and the zone's width (m; the median
+    full width at half maximum over the middle 80 % of the trace): each point shifted along its normal
+    to the middle of the band where the field stays above half its value there (a ridge drawn on the
+    plateau of a broad shear zone lies anywhere in it, and its dip with it). Where that band is more
+    than 1.5 times its median width (another zone crosses it) the shift is interpolated from the
+    points either side; the shifts are smoothed by a running median over ``run_r``·r."""
+    xy = np.asarray(xy, float)
+    _, n = wall_normals(xy)
+    step = polyline_length(xy) / max(len(xy) - 1, 1)
+    k = np.arange(0, len(xy), max(int(r / max(step, 1e-12)), 1))  # a point every r is enough
+    plus, minus, centre = _half_widths(field, grid, xy[k], n[k], r)
+    width = plus + minus
+    ok = np.isfinite(centre)
+    middle = ok & (k >= int(0.1 * len(xy))) & (k < max(int(np.ceil(0.9 * len(xy))), int(0.1 * len(xy)) + 2))
+    zone = float(np.median(width[middle])) if middle.any() else (float(np.median(width[ok])) if ok.any() else np.inf)
+    if ok.sum() < 2 or len(xy) < 4:
+        return xy, zone
+    ok &= width <= 1.5 * np.median(width[ok])
+    if ok.sum() < 2:
+        return xy, zone
+    shift = np.interp(np.arange(len(xy)), k[ok], 0.5 * (plus - minus)[ok])
+    shift = ndi.median_filter(shift, size=max(int(round(run_r * r / max(step, 1e-12))) | 1, 1), mode="nearest")
+    return smooth_polyline(xy + shift[:, None] * n, step, r), zone
 
 
 def overlap(a, b, tol: float) -> float:

@@ -16,7 +16,7 @@ from cdem_post.analysis.structures.horizons import horizon_lines, marker_levels,
 from cdem_post.analysis.structures.image import element_grid, localisation
 from cdem_post.analysis.structures.regimes import figures, fold_measures
 from cdem_post.analysis.structures.rules import Localised, MeasuredFault, Snapshot, StructureRules
-from cdem_post.analysis.structures.throw import cut_width, cutoffs, fault_throw, spread
+from cdem_post.analysis.structures.throw import cut_width, cutoffs, fault_throw
 from cdem_post.analysis.structures.tracking import track
 from cdem_post.errors import CdemInputError
 from cdem_post.run import Run
@@ -119,6 +119,7 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
                                          for g in found):
             continue
         found.append(f)
+    found = fl.join_pieces(found, grid, fields, {"total": level, "incremental": level_inc}, r, rules)
     for f in found:
         if "gamma_incremental" in fields:
             g = grid.sample(fields["gamma_incremental"], *f.xy.T)
@@ -133,13 +134,7 @@ def _analyse(run: Run, i: int, k_total: int, k_incremental: int | None, rules: S
         cuts = cutoffs(f, pieces, r, rules)
         for c in cuts:
             offsets.append({"fault_ref": f, **c})
-        if cuts:
-            throw, heave = fault_throw(cuts)
-            f.row.update(throw_m=throw, heave_m=heave, throw_from="horizons", horizons_cut=len(cuts),
-                         **spread(cuts, f.row))
-        else:
-            f.row.update(throw_m=f.row["slip_throw_m"], heave_m=f.row["slip_heave_m"], throw_from="displacement",
-                         horizons_cut=0, throw_sd_m=f.row["slip_throw_sd_m"], heave_sd_m=f.row["slip_heave_sd_m"])
+        f.row.update(fault_throw(cuts, f, r, rules))
         f.row["found_in"] = f.found_in
     folds = fold_measures(pieces, r, rules)
     summary = figures(run, i, k_total, found, pieces, surface, folds, r, rules, free, ux)

@@ -31,6 +31,10 @@ class FaultRules:
     min_contrast: float = 1.0
     narrow_width_r: float = 10.0
     broad_contrast: float = 3.0
+    join_gap_r: float = 40.0
+    join_dip_deg: float = 20.0
+    join_chord_deg: float = 30.0
+    join_across_width_r: float = 8.0
 
 
 @dataclass(frozen=True)
@@ -48,8 +52,13 @@ class StructureRules:
     cut_r: float = 3.0
     surface_r: float = 5.0
     end_fraction: float = 0.2
+    dip_middle: float = 0.6
     extrapolation_r: float = 16.0
     cutoff_search_r: float = 6.0
+    throw_agreement: float = 0.15
+    heave_agreement: float = 0.2
+    agreement_window_r: float = 10.0
+    agreement_window_share: float = 0.2
     flat_dip_deg: float = 15.0
     limb_r: float = 8.0
     track_r: float = 4.0
@@ -68,6 +77,8 @@ class MeasuredFault:
     xy: np.ndarray  # the smoothed trace, top to base (m)
     found_in: str
     row: dict
+    #: (points, offsets): the walls' relative displacement beyond the zone (m) along the trace
+    walls_offset: tuple = (np.zeros((0, 2)), np.zeros((0, 2)))
 
 
 @dataclass
