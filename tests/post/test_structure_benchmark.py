@@ -150,8 +150,8 @@ def test_a_seeded_subset_of_the_benchmark():
         matches += s["matches"]
     recall, precision = tp / (tp + fn), tp / (tp + fp)
     assert tp + fn >= 25
-    # today: recall 0.82 (36 of 44), precision 0.92, dip error median 0.5° (95th percentile 4.4°), throw
-    # error median 2 % (13 %), heave error median 5 % (20 %), sense right 35 of 36
+    # today: recall 0.82 (36 of 44), precision 0.95, dip error median 0.6° (95th percentile 3.6°), throw
+    # error median 3 % (13 %), heave error median 7 % (21 %), sense right 35 of 36
     assert recall >= 0.80 and precision >= 0.90
     dip = np.array([r["dip_error_deg"] for r in matches])
     throw = np.array([r["throw_error"] for r in matches])

@@ -463,29 +463,33 @@ def describe(xy, found_in, grid, fields, r, rules, localised: bool = False) -> M
     down_to = "+x" if (hanging_side > 0) == (rel[1] < 0) else "-x"
     if abs(along) < fr.min_offset_r * r:
         return None
-    # localised: the strain on the trace stands above the strain of its walls, in a narrow zone
+    # localised: the strain on the trace stands above the strain of its walls, in a narrow zone (tested on
+    # the trace as found: the ridge)
     gamma_field = fields["gamma_" + found_in]
-    if localised:
-        width = _width(gamma_field, grid, xy[mid], n[mid], r)
-    else:
-        xy, width = recentred(xy, gamma_field, grid, r)
-        t, n = wall_normals(xy)
-        n_pts = len(xy)
-        mid = np.arange(int(0.1 * n_pts), max(int(np.ceil(0.9 * n_pts)), int(0.1 * n_pts) + 2))
-    if width > fr.max_width_r * r and not localised:
-        return None
+    width = _width(gamma_field, grid, xy[mid], n[mid], r)
+    if not localised:
+        if width > fr.max_width_r * r:
+            return None
+        flank = max(fr.contrast_r * r, 0.5 * width + 2.0 * r)  # the walls: beyond the zone
+        on = _median(grid.sample(gamma_field, *xy[mid].T))
+        walls = _median(np.fmax(grid.sample(gamma_field, *(xy[mid] + flank * n[mid]).T),
+                                grid.sample(gamma_field, *(xy[mid] - flank * n[mid]).T)))
+        # a zone wider than narrow_width_r is a fault only where its walls barely strain (a flowing layer's
+        # broad shear is not one)
+        if not on >= (fr.min_contrast if width <= fr.narrow_width_r * r else fr.broad_contrast) * walls:
+            return None
+        # measured on the middle of its zone
+        moved = recentred(xy, gamma_field, grid, r)
+        if moved is not xy:
+            xy = moved
+            t, n = wall_normals(xy)
+            n_pts = len(xy)
+            mid = np.arange(int(0.1 * n_pts), max(int(np.ceil(0.9 * n_pts)), int(0.1 * n_pts) + 2))
+            width = _width(gamma_field, grid, xy[mid], n[mid], r)
     # the slip: the walls' offset beyond the zone (inside it a broad zone's walls carry part of the slip)
     rel, rel_sd, walls_offset = _offset(fields, grid, xy[mid], n[mid], max(side, 0.5 * width + 2.0 * r))
     if not np.isfinite(rel).all():  # (the walls beyond the zone lie outside the model)
         rel, rel_sd, walls_offset = _offset(fields, grid, xy[mid], n[mid], side)
-    flank = max(fr.contrast_r * r, 0.5 * width + 2.0 * r)  # the walls: beyond the zone
-    on = _median(grid.sample(gamma_field, *xy[mid].T))
-    walls = _median(np.fmax(grid.sample(gamma_field, *(xy[mid] + flank * n[mid]).T),
-                                 grid.sample(gamma_field, *(xy[mid] - flank * n[mid]).T)))
-    # a zone wider than narrow_width_r is a fault only where its walls barely strain (a flowing layer's
-    # broad shear is not one)
-    if not localised and not on >= (fr.min_contrast if width <= fr.narrow_width_r * r else fr.broad_contrast) * walls:
-        return None
     # the top: extended to the surface when it ends just below it
     top_part = part(xy, 0.0, rules.end_fraction)
     up = top_part[0] - top_part[-1]
@@ -607,51 +611,55 @@ def _median(values) -> float:
 
 def _half_widths(field, grid: ElementGrid, points, normals, r: float):
     """Along each point's normal, how far (m) ``field`` stays above half its value at the point, on the
-    normal's side and on the other (each at most 20 r; outside the model ends the zone too), and that
-    value."""
+    normal's side and on the other (each at most 20 r; outside the model ends the zone too), that
+    value, and whether the band is whole: neither side ended at the model's outside or at 20 r."""
     offsets = np.arange(0.25, 20.0, 0.25) * r
     centre = grid.sample(field, *points.T)
-    sides = []
+    sides, whole = [], np.isfinite(centre)
     for sign in (1.0, -1.0):
         at = points[:, None, :] + sign * offsets[None, :, None] * normals[:, None, :]  # (points, offsets, 2)
         samples = grid.sample(field, at[..., 0].ravel(), at[..., 1].ravel()).reshape(len(points), len(offsets))
         below = ~(samples > 0.5 * centre[:, None])  # NaN (outside the model) ends the zone too
         first = np.where(below.any(axis=1), below.argmax(axis=1), len(offsets) - 1)
+        whole &= below.any(axis=1) & np.isfinite(samples[np.arange(len(points)), first])
         sides.append(offsets[first])
-    return sides[0], sides[1], centre
+    return sides[0], sides[1], centre, whole
 
 
 def _width(field, grid: ElementGrid, points, normals, r: float) -> float:
     """The median full width (m) at half maximum of ``field`` across a trace (:func:`_half_widths`)."""
-    plus, minus, centre = _half_widths(field, grid, points, normals, r)
+    plus, minus, centre, _ = _half_widths(field, grid, points, normals, r)
     ok = np.isfinite(centre)
     return float(np.median((plus + minus)[ok])) if ok.any() else np.inf
 
 
-def recentred(xy, field, grid: ElementGrid, r: float, run_r: float = 8.0) -> tuple[np.ndarray, float]:
-    """A trace (resampled evenly) moved onto the middle of its zone, and the zone's width (m; the median
-    full width at half maximum over the middle 80 % of the trace): each point shifted along its normal
+def recentred(xy, field, grid: ElementGrid, r: float, run_r: float = 8.0, plateau: float = 0.8) -> np.ndarray:
+    """A trace (resampled evenly) moved onto the middle of its zone: each point shifted along its normal
     to the middle of the band where the field stays above half its value there (a ridge drawn on the
     plateau of a broad shear zone lies anywhere in it, and its dip with it). Where that band is more
-    than 1.5 times its median width (another zone crosses it) the shift is interpolated from the
-    points either side; the shifts are smoothed by a running median over ``run_r``·r."""
+    than 1.5 times its median width (another zone crosses it) or is cut by the model's outside, the
+    shift is interpolated from the points either side; the shifts are smoothed by a running median
+    over ``run_r``·r. The trace itself (the same object) when the field along the moved one is below
+    ``plateau`` times the field along it (the zone is no plateau: its strain falls away from the ridge,
+    and the ridge is the fault)."""
     xy = np.asarray(xy, float)
+    if len(xy) < 4:
+        return xy
     _, n = wall_normals(xy)
-    step = polyline_length(xy) / max(len(xy) - 1, 1)
+    step = polyline_length(xy) / (len(xy) - 1)
     k = np.arange(0, len(xy), max(int(r / max(step, 1e-12)), 1))  # a point every r is enough
-    plus, minus, centre = _half_widths(field, grid, xy[k], n[k], r)
-    width = plus + minus
+    plus, minus, centre, whole = _half_widths(field, grid, xy[k], n[k], r)
     ok = np.isfinite(centre)
-    middle = ok & (k >= int(0.1 * len(xy))) & (k < max(int(np.ceil(0.9 * len(xy))), int(0.1 * len(xy)) + 2))
-    zone = float(np.median(width[middle])) if middle.any() else (float(np.median(width[ok])) if ok.any() else np.inf)
-    if ok.sum() < 2 or len(xy) < 4:
-        return xy, zone
-    ok &= width <= 1.5 * np.median(width[ok])
     if ok.sum() < 2:
-        return xy, zone
+        return xy
+    ok &= whole & (plus + minus <= 1.5 * np.median((plus + minus)[ok]))  # (a band cut by the outside has no middle)
+    if ok.sum() < 2:
+        return xy
     shift = np.interp(np.arange(len(xy)), k[ok], 0.5 * (plus - minus)[ok])
     shift = ndi.median_filter(shift, size=max(int(round(run_r * r / max(step, 1e-12))) | 1, 1), mode="nearest")
-    return smooth_polyline(xy + shift[:, None] * n, step, r), zone
+    moved = smooth_polyline(xy + shift[:, None] * n, step, r)
+    # the middle of a plateau, not the tail of a zone that falls away from its ridge on one side
+    return moved if _median(grid.sample(field, *moved.T)) >= plateau * _median(centre) else xy
 
 
 def overlap(a, b, tol: float) -> float:
