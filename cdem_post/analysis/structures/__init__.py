@@ -15,15 +15,18 @@ Per increment, on the free elements present (lengths in metres, angles in degree
   total one is a fault too (one that has just nucleated). Each is described by its top (where it
   reaches the surface: its upper end carried up its dip to the model's outline when it ends within
   ``surface_r``·r of it; a blind tip otherwise) and its lower tip (carried down to the base in the
-  same way), length, dip (the length-weighted mean of the smoothed trace's segments; at
-  the top and base: of the line fitted to its upper and lower ``end_fraction`` of length), the
-  direction it dips towards, and its sense from the relative motion of its walls (the displacement
-  sampled ``side_r``·r on the hanging-wall side minus the footwall side: down the dip is normal).
-  Throw and heave are the vertical and horizontal separation of each horizon it cuts, between the
-  two cut-offs (the horizon pieces' ends on either side, extended by a line fitted over their last
-  ``extrapolation_r``·r to the fault trace); the fault's ``throw_m`` and ``heave_m`` are those of
-  the horizon with the largest throw (after a running median over three consecutive horizons,
-  :func:`fault_throw`). Without horizons they come from the walls' relative
+  same way), length, dip (the length-weighted mean of the segments of the middle ``dip_middle`` of
+  the trace, which lies on the middle of its zone; at the top and base: of the line fitted to its
+  upper and lower ``end_fraction`` of length), the direction it dips towards, and its sense from
+  the relative motion of its walls (the displacement sampled ``side_r``·r on the hanging-wall side
+  minus the footwall side: down the dip is normal). Pieces of one fault that a crossing zone
+  interrupts are joined. The slip is the walls' relative displacement beyond the zone. Throw and
+  heave are the vertical and horizontal separation of each horizon it cuts, between the two
+  cut-offs (the horizon pieces' ends on either side, extended by a line fitted over their last
+  ``extrapolation_r``·r to the fault trace); the fault's ``throw_m`` and ``heave_m`` come from the
+  horizons whose separation agrees with the walls' offset beside them (those of the largest throw,
+  after a running median over three consecutive horizons, :func:`fault_throw`). Where none agrees
+  or there are no horizons they are the walls' relative
   displacement (``throw_from`` says which). A fault is active when incremental γmax along it is
   localised (above the incremental field's localisation level).
 - **Identity through time**: a fault at one increment is the same fault as one seen at one of the

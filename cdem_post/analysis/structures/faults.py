@@ -24,7 +24,9 @@ The rule (its parameters are the fields of :class:`FaultRules`; lengths in maxim
    ``min_offset_r``·r (the cross-check with the deformation: strain noise has no offset), and the
    strain is localised on it: γmax along the trace is at least ``min_contrast`` times γmax
    ``contrast_r``·r away on its more strained side (a ridge in a flowing, evenly sheared layer is not a
-   fault).
+   fault). These tests are made on the trace as found; a fault is then measured on the middle of its
+   zone (:func:`recentred`: a ridge drawn on the plateau of a broad shear zone lies anywhere in it).
+6. Pieces of one fault that a crossing zone interrupts are **joined** (:func:`join_pieces`).
 
 Horizons then check and measure what the faults offset (:mod:`cdem_post.analysis.structures.horizons`, :mod:`~cdem_post.analysis.structures.throw`).
 """
