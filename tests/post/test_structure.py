@@ -390,3 +390,81 @@ def test_skeleton_paths_are_skans(seed):
     assert len(pruned.paths) == skan_pruned.n_paths
     for i, p in enumerate(pruned.paths):
         np.testing.assert_array_equal(p, skan_pruned.path(i))
+
+
+# -- faults centred on their zone, joined across a crossing; cut-offs far along a low-angle fault ------
+
+R_TEST, PIXEL_TEST = 20.0, 10.0
+
+
+def _fault_fields(dip=60.0, slip=200.0, gamma=None, n=300):
+    """A 3 x 3 km grid (10 m pixels, all model) cut by a fault through (1500, 1500) m dipping ``dip``
+    towards +x, its hanging wall moved ``slip`` m down the dip; the localisation field a ridge of 2 r
+    along it (or ``gamma(across)``: the distance across the fault, + towards the hanging wall). Returns
+    (grid, fields, the fault's line from 1.2 km above the centre to 1.2 km below it, the normal)."""
+    from cdem_post.analysis.structures.image import ElementGrid
+
+    grid = ElementGrid(0.0, 0.0, PIXEL_TEST, np.zeros((n, n), np.int32))
+    yy, xx = np.mgrid[0:n, 0:n].astype(float)
+    x, y = (xx + 0.5) * PIXEL_TEST, (yy + 0.5) * PIXEL_TEST
+    d = np.radians(dip)
+    down, normal = np.array([np.cos(d), -np.sin(d)]), np.array([np.sin(d), np.cos(d)])
+    across = (x - 1500.0) * normal[0] + (y - 1500.0) * normal[1]
+    field = gamma(across) if gamma else 0.02 + np.exp(-0.5 * (across / (2 * R_TEST)) ** 2)
+    fields = {"ux": np.where(across > 0, slip * down[0], 0.0), "uy": np.where(across > 0, slip * down[1], 0.0),
+              "gamma_total": field, "air_distance": np.full((n, n), 1e6)}
+    return grid, fields, np.array([1500.0, 1500.0]) + np.outer(np.linspace(-1200, 1200, 481), down), normal
+
+
+def test_a_trace_on_a_plateau_moves_to_its_middle_and_a_ridge_stays():
+    # a shear zone of even strain 400 m wide (20 r): a ridge found 150 m off its middle moves onto it
+    grid, fields, line, normal = _fault_fields(gamma=lambda a: np.where(np.abs(a) <= 200.0, 1.0, 0.02))
+    off = line + 150.0 * normal
+    moved = fl.recentred(off, fields["gamma_total"], grid, R_TEST)
+    across = (moved - 1500.0) @ normal
+    assert np.abs(across[40:-40]).max() <= 0.5 * R_TEST
+    assert fl.mean_dip(moved[40:-40]) == pytest.approx(60.0, abs=0.5)
+    # a zone whose strain falls away from its ridge: sharply on one side, slowly on the other (its
+    # half-maximum band's middle lies 100 m off the ridge, where the strain is 0.7 of the ridge's)
+    grid, fields, line, normal = _fault_fields(gamma=lambda a: np.where(a < 0, np.exp(a / 20.0), np.exp(-a / 300.0)))
+    assert fl.recentred(line, fields["gamma_total"], grid, R_TEST) is line
+    # a band cut by the model's outside has no middle: the trace stays
+    grid, fields, line, normal = _fault_fields(gamma=lambda a: np.where(a < -100.0, np.nan, np.where(a <= 200.0, 1.0, 0.02)))
+    off = line + 120.0 * normal
+    np.testing.assert_allclose(fl.recentred(off, fields["gamma_total"], grid, R_TEST), off, atol=1e-9)
+
+
+def test_pieces_of_a_fault_are_joined_across_a_gap_unless_a_sharp_fault_offsets_them():
+    grid, fields, line, normal = _fault_fields()
+    sr = st.StructureRules()
+    a = fl.describe(line[:190], "total", grid, fields, R_TEST, sr)  # 950 m, a gap of 500 m (25 r), 950 m
+    b = fl.describe(line[290:], "total", grid, fields, R_TEST, sr)
+    assert a.row["dip_deg"] == pytest.approx(60.0) and a.row["sense"] == b.row["sense"] == "normal"
+    (joined,) = fl.join_pieces([a, b], grid, fields, {"total": 0.1}, R_TEST, sr)
+    assert joined.row["length_m"] == pytest.approx(2400.0, rel=0.01) and joined.row["dip_deg"] == pytest.approx(60.0)
+    assert joined.row["slip_m"] == pytest.approx(200.0, rel=0.01)
+    # a narrow fault across the gap offsets the two pieces: they stay two
+    cross = rules.MeasuredFault(np.array([[1100.0, 1800.0], [1900.0, 1200.0]]), "total",
+                                {"zone_width_m": 5 * R_TEST, "dips_towards": "-x", "sense": "reverse", "dip_deg": 37.0})
+    assert len(fl.join_pieces([a, b, cross], grid, fields, {"total": 0.1}, R_TEST, sr)) == 3
+    # pieces side by side, 300 m apart across the fault, are two faults: the chord between them turns 37°
+    # from them (even where the field is localised all along it)
+    beside = rules.MeasuredFault(b.xy + 300.0 * normal, "total", dict(b.row))
+    everywhere = {**fields, "gamma_total": np.ones_like(fields["gamma_total"])}
+    assert len(fl.join_pieces([a, beside], grid, everywhere, {"total": 0.1}, R_TEST, sr)) == 2
+    assert len(fl.join_pieces([a, b], grid, everywhere, {"total": 0.1}, R_TEST, sr)) == 1
+
+
+def test_a_cut_off_far_along_a_low_angle_fault_is_where_the_horizon_meets_it():
+    from cdem_post.analysis.structures.throw import _extended_end
+
+    dip = np.radians(25.0)
+    trace = np.outer(np.linspace(-3000, 3000, 601), [np.cos(dip), -np.sin(dip)])  # through (0, 0)
+    # a flat horizon at y = -300 m ending 1.2 km short of the fault (a wide zone's cut): its line meets
+    # the fault at x = 300 / tan(25°)
+    piece = np.column_stack([np.linspace(643.0 + 1200.0, 6000.0, 200), np.full(200, -300.0)])
+    cut = _extended_end(piece, trace, 100.0, 900.0)
+    np.testing.assert_allclose(cut, [300.0 / np.tan(dip), -300.0], atol=1.0)
+    # a horizon along the fault (within 10°) meets it anywhere: its end is the cut-off
+    along = np.outer(np.linspace(500, 3000, 100), [np.cos(dip + 0.05), -np.sin(dip + 0.05)]) + [0.0, 50.0]
+    np.testing.assert_allclose(_extended_end(along, trace, 100.0, 900.0), along[0])
