@@ -451,10 +451,7 @@ def describe(xy, found_in, grid, fields, r, rules, localised: bool = False) -> M
     n_pts = len(xy)  # resampled evenly: the middle 80 % of the points is the middle 80 % of the length
     mid = np.arange(int(0.1 * n_pts), max(int(np.ceil(0.9 * n_pts)), int(0.1 * n_pts) + 2))
     side = fr.side_r * r
-    hw = xy[mid] + side * n[mid]
-    fw = xy[mid] - side * n[mid]
-    du = np.column_stack([grid.sample(fields["ux"], *hw.T) - grid.sample(fields["ux"], *fw.T),
-                          grid.sample(fields["uy"], *hw.T) - grid.sample(fields["uy"], *fw.T)])
+    du = _walls_du(fields, grid, xy[mid], n[mid], side)
     ok = np.isfinite(du).all(axis=1)
     if ok.sum() < 2:
         return None
@@ -590,13 +587,19 @@ def _distance_to_segment(points, p, q) -> float:
     return float(np.min(np.hypot(*(points - p - t[:, None] * d).T))) if len(points) else np.inf
 
 
+def _walls_du(fields, grid: ElementGrid, points, normals, side_m: float) -> np.ndarray:
+    """(points, 2): the displacement sampled ``side_m`` along each point's normal minus that sampled as
+    far the other way (m; NaN where either lies outside the model)."""
+    hw, fw = points + side_m * normals, points - side_m * normals
+    return np.column_stack([grid.sample(fields["ux"], *hw.T) - grid.sample(fields["ux"], *fw.T),
+                            grid.sample(fields["uy"], *hw.T) - grid.sample(fields["uy"], *fw.T)])
+
+
 def _offset(fields, grid: ElementGrid, points, normals, side_m: float):
     """The walls' relative displacement (hanging wall minus footwall; m) sampled ``side_m`` either side of
     a trace's points: its median along the trace and its spread (1.4826 × the median absolute
     deviation), each (x, y), and (points, offsets) where it is known."""
-    hw, fw = points + side_m * normals, points - side_m * normals
-    du = np.column_stack([grid.sample(fields["ux"], *hw.T) - grid.sample(fields["ux"], *fw.T),
-                          grid.sample(fields["uy"], *hw.T) - grid.sample(fields["uy"], *fw.T)])
+    du = _walls_du(fields, grid, points, normals, side_m)
     ok = np.isfinite(du).all(axis=1)
     if not ok.any():
         return np.full(2, np.nan), np.full(2, np.nan), (points[:0], du[:0])
