@@ -448,8 +448,7 @@ def describe(xy, found_in, grid, fields, r, rules, localised: bool = False) -> M
     if length < fr.min_length_r * r or np.hypot(*(xy[-1] - xy[0])) < fr.min_straightness * length:
         return None
     t, n = wall_normals(xy)
-    n_pts = len(xy)  # resampled evenly: the middle 80 % of the points is the middle 80 % of the length
-    mid = np.arange(int(0.1 * n_pts), max(int(np.ceil(0.9 * n_pts)), int(0.1 * n_pts) + 2))
+    mid = _middle(len(xy))
     side = fr.side_r * r
     du = _walls_du(fields, grid, xy[mid], n[mid], side)
     ok = np.isfinite(du).all(axis=1)
@@ -482,12 +481,12 @@ def describe(xy, found_in, grid, fields, r, rules, localised: bool = False) -> M
         if moved is not xy:
             xy = moved
             t, n = wall_normals(xy)
-            n_pts = len(xy)
-            mid = np.arange(int(0.1 * n_pts), max(int(np.ceil(0.9 * n_pts)), int(0.1 * n_pts) + 2))
+            mid = _middle(len(xy))
             width = _width(gamma_field, grid, xy[mid], n[mid], r)
     # the slip: the walls' offset beyond the zone (inside it a broad zone's walls carry part of the slip)
-    rel, rel_sd, walls_offset = _offset(fields, grid, xy[mid], n[mid], max(side, 0.5 * width + 2.0 * r))
-    if not np.isfinite(rel).all():  # (the walls beyond the zone lie outside the model)
+    beyond = max(side, 0.5 * width + 2.0 * r)
+    rel, rel_sd, walls_offset = _offset(fields, grid, xy[mid], n[mid], beyond)
+    if not np.isfinite(rel).all() and beyond > side:  # (the walls beyond the zone lie outside the model)
         rel, rel_sd, walls_offset = _offset(fields, grid, xy[mid], n[mid], side)
     # the top: extended to the surface when it ends just below it
     top_part = part(xy, 0.0, rules.end_fraction)
@@ -520,6 +519,11 @@ def describe(xy, found_in, grid, fields, r, rules, localised: bool = False) -> M
            "slip_throw_sd_m": float(rel_sd[1]), "slip_heave_sd_m": float(rel_sd[0]),
            "gamma_max": float(np.nanmedian(gamma)) if np.isfinite(gamma).any() else np.nan}
     return MeasuredFault(xy, found_in, row, walls_offset)
+
+
+def _middle(n_pts: int) -> np.ndarray:
+    """The indices of the middle 80 % of a trace's points (resampled evenly: of its length), at least two."""
+    return np.arange(int(0.1 * n_pts), max(int(np.ceil(0.9 * n_pts)), int(0.1 * n_pts) + 2))
 
 
 def _direction(xy, lo: float, hi: float) -> np.ndarray:
