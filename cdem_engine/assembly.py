@@ -172,8 +172,8 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
     rest = 1e-4 * rw if rest_speed is None else rest_speed
     done, mid = 0, False
     while done < max_steps:
-        k, most = kernels.run_steps(chunk - (done % chunk), mid, state.elements(), state.contacts(), state.spare(),
-                                    frictionless, walls, motion, state.margin, False)
+        k, most = kernels.run_steps(chunk - (done % chunk), mid, state.elements(), state.other_elements(),
+                                    state.contacts(), state.spare(), frictionless, walls, motion, state.margin, False)
         done += k
         if bar is not None:
             bar.update(k)

@@ -50,25 +50,26 @@ direction ``walls.ux, uy``); a free element over that stretch touches the line w
 normal, at its distance from it (:func:`_row_separation`); the first and last elements act as disks
 beyond their centres (the rounded ends). The spring history is the slot's, so it starts anew when an
 element slides on to the next row element's stretch (as it does on a row of disks). The list reaches
-one wall radius further for smooth rows, and the pass that finds the engaged pairs tests them within
+one wall radius further for smooth rows, and the force kernel tests its pairs within
 ``R + r_wall``. With the stress, the force of the free elements on each group is summed per Newton
 block into ``walls.fx, walls.fy`` (block by block: no atomics, the same sum for any thread count).
 
 Motion: ``m a = Σ contact forces − ν v + m g``, velocity Verlet (half kick, drift, force, half
-kick; damping uses the half-step velocity; in ``run_steps`` a step's closing half kick and the
-next step's opening kick and drift are one pass). Walls move with their prescribed velocities.
-Elements do not rotate (translational degrees of freedom only, as in the brief's force sum).
+kick; damping uses the half-step velocity). In ``run_steps`` a step is one pass over the
+Newton blocks (:func:`forces_kick_drift`): a block's forces, then, as they are complete, its
+elements' closing half kick and the next step's opening kick and drift, written into the other half
+of a double buffer of x, y, vx, vy (the other blocks still read the old values). Walls move with
+their prescribed velocities. Elements do not rotate (translational degrees of freedom only, as in
+the brief's force sum).
 
-Why the loops look as they do (pairs computed once per Newton block, unsigned indices, the
-branch-free first pass, the fused kicks) is told in docs/benchmarks.md, with the measurements.
+Why the loops look as they do (pairs computed once per Newton block, unsigned indices, one pass per
+step) is told in docs/benchmarks.md, with the measurements: the roofline of the step.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from llvmlite import ir
 from numba import njit, prange
-from numba.core.extending import intrinsic
 
 from cdem_engine.records import (LAW_ADDITIVE, LAW_LITERAL, LAW_TENSILE_BOND, MODEL_BONDED,  # noqa: F401
                                  LAW_NORMAL, LAW_TENSILE_NORMAL, MODEL_FRICTIONAL)
@@ -83,22 +84,6 @@ ROW_LAST = np.int8(4)  # ... its last element (the row's rounded end)
 _THREAD_BLOCKS = 64  # the parallel loops' share-out: chunks of consecutive elements
 _NEWTON_BLOCKS = 8  # at least; doubled while each block would still hold >= _NEWTON_MIN_SIZE elements
 _NEWTON_MIN_SIZE = 4096
-
-
-@intrinsic
-def _opaque(typingctx, value):
-    """``value`` unchanged, hidden from the optimiser (an empty inline-assembly statement).
-
-    LLVM turns ``a & mask`` with a 0/all-ones mask back into a branch on the condition behind it;
-    an opaque mask stays arithmetic, so the pair loop has no branch that changes from pair to pair.
-    """
-    sig = value(value)
-
-    def codegen(context, builder, signature, args):
-        ty = args[0].type
-        return builder.asm(ir.FunctionType(ty, [ty]), "", "=r,0", [args[0]], False)
-
-    return sig, codegen
 
 
 @njit(cache=True)
@@ -255,6 +240,15 @@ def contact_forces(e, c, material, walls, dt, want_stress):
     l = r n; with it, the force of the free elements on each wall group (``walls.fx, walls.fy``, a
     row per Newton block, when the accumulators have the rows).
     """
+    size = newton_block_size(e.x.shape[0])
+    for b in prange((e.x.shape[0] + size - 1) // size):
+        _block_forces(e, c, material, walls, dt, want_stress, b, size)
+
+
+@njit(cache=True)
+def _block_forces(e, c, material, walls, dt, want_stress, b, size):
+    """:func:`contact_forces` of the rows of Newton block ``b`` (``size`` elements each): the forces
+    on its elements are complete when it returns (a pair across blocks is computed from both sides)."""
     kn, ks, mu_ee, c_ee = material.kn, material.ks, material.friction, material.cohesion
     model, r0, first_slip, flexural = material.model, material.breaking_strain, material.first_slip, material.flexural_slip
     law, c_per_size = material.law, material.cohesion_per_size
@@ -265,163 +259,144 @@ def contact_forces(e, c, material, walls, dt, want_stress):
     fx, fy, sxx, syy, sxy = e.fx, e.fy, e.sxx, e.syy, e.sxy
     nb, nbn, xs, flags = c.nb, c.nbn, c.xs, c.flags
     n = x.shape[0]
-    K = nb.shape[1]
     tensile_law = model != MODEL_BONDED and law >= LAW_TENSILE_BOND
-    size = newton_block_size(n)
-    for b in prange((n + size - 1) // size):
-        on_walls = want_stress and b < group_fx.shape[0]
-        if on_walls:
-            group_fx[b, :] = 0.0
-            group_fy[b, :] = 0.0
-        engaged = np.empty(K, np.uint32)
-        xs_bits = xs.view(np.uint64)
-        lo = np.uint64(b * size)
-        hi = np.uint64(min((b + 1) * size, n))
-        fx[lo:hi] = 0.0
-        fy[lo:hi] = 0.0
-        if want_stress:
-            sxx[lo:hi] = 0.0
-            syy[lo:hi] = 0.0
-            sxy[lo:hi] = 0.0
-        for i in range(lo, hi):
-            fxi = 0.0
-            fyi = 0.0
-            s_xx = 0.0
-            s_yy = 0.0
-            s_xy = 0.0
-            if active[i] and not wall[i]:
-                ri = radius[i]
-                # pass 1, without a branch that depends on the pair (a mispredicted one costs more than
-                # the work): which listed pairs are engaged (touching, bonded, or held in tension by
-                # cohesion), collected in slot order; a lost contact's spring and cohesion are reset
-                m = 0
-                for s in range(nbn[i]):
-                    j = np.uint32(nb[i, s])  # listed slots hold j >= 0: unsigned, so no negative-index fix-up
-                    dx = x[j] - x[i]
-                    dy = y[j] - y[i]
-                    R = ri + radius[j]
-                    fl = flags[i, s]
-                    held = tensile_law & ((fl & FLAG_COHESION) != 0)
-                    # a smooth row's line may touch beyond the disk (within one more radius of its centre)
-                    reach = R + radius[j] * np.float64((fl & FLAG_LINE) != 0)
-                    on = (model == MODEL_BONDED) | (dx * dx + dy * dy < reach * reach) | held
-                    keep = _opaque(np.uint64(0) - np.uint64(on))  # all ones if engaged, else 0
-                    xs_bits[i, s] &= keep
-                    flags[i, s] = fl & (np.int8(~FLAG_COHESION) | np.int8(keep & np.uint64(0xFF)))
-                    engaged[m] = s
-                    m += np.int64(on)
-                # pass 2: the contact law on the engaged pairs, in slot order
-                for q in range(m):
-                    s = engaged[q]
-                    j = np.uint32(nb[i, s])
-                    dx = x[j] - x[i]
-                    dy = y[j] - y[i]
-                    d2 = dx * dx + dy * dy
-                    R = ri + radius[j]
-                    d = np.sqrt(d2)
-                    if d <= 0.0:
-                        continue
-                    nx_ = dx / d
-                    ny_ = dy / d
-                    fl = flags[i, s]
-                    if fl & FLAG_LINE:
-                        g = group[j]
-                        d, nx_, ny_ = _row_separation(row[j], row_ux[g], row_uy[g], row_half[g], dx, dy, d, nx_, ny_)
-                    fn = 0.0  # along n: > 0 pulls i towards j
-                    ft = 0.0  # along t = (-ny, nx)
-                    if model == MODEL_BONDED:
-                        if fl & FLAG_BOND:
-                            r0ij = r0 * min(strength_scale[i], strength_scale[j])
-                            if d - R >= r0ij * R:
-                                flags[i, s] = fl & ~FLAG_BOND
-                                if d < R:
-                                    fn = kn * (d - R)
-                            else:
+    on_walls = want_stress and b < group_fx.shape[0]
+    if on_walls:
+        group_fx[b, :] = 0.0
+        group_fy[b, :] = 0.0
+    lo = np.uint64(b * size)
+    hi = np.uint64(min((b + 1) * size, n))
+    fx[lo:hi] = 0.0
+    fy[lo:hi] = 0.0
+    if want_stress:
+        sxx[lo:hi] = 0.0
+        syy[lo:hi] = 0.0
+        sxy[lo:hi] = 0.0
+    for i in range(lo, hi):
+        fxi = 0.0
+        fyi = 0.0
+        s_xx = 0.0
+        s_yy = 0.0
+        s_xy = 0.0
+        if active[i] and not wall[i]:
+            ri = radius[i]
+            for s in range(nbn[i]):
+                j = np.uint32(nb[i, s])
+                dx = x[j] - x[i]
+                dy = y[j] - y[i]
+                d2 = dx * dx + dy * dy
+                R = ri + radius[j]
+                fl = flags[i, s]
+                held = tensile_law & ((fl & FLAG_COHESION) != 0)
+                # a smooth row's line may touch beyond the disk (within one more radius of its centre)
+                reach = R + radius[j] * np.float64((fl & FLAG_LINE) != 0)
+                if not (model == MODEL_BONDED or d2 < reach * reach or held):  # not engaged: reset
+                    xs[i, s] = 0.0
+                    flags[i, s] = fl & ~FLAG_COHESION
+                    continue
+                d = np.sqrt(d2)
+                if d <= 0.0:
+                    continue
+                nx_ = dx / d
+                ny_ = dy / d
+                if fl & FLAG_LINE:
+                    g = group[j]
+                    d, nx_, ny_ = _row_separation(row[j], row_ux[g], row_uy[g], row_half[g], dx, dy, d, nx_, ny_)
+                fn = 0.0  # along n: > 0 pulls i towards j
+                ft = 0.0  # along t = (-ny, nx)
+                if model == MODEL_BONDED:
+                    if fl & FLAG_BOND:
+                        r0ij = r0 * min(strength_scale[i], strength_scale[j])
+                        if d - R >= r0ij * R:
+                            flags[i, s] = fl & ~FLAG_BOND
+                            if d < R:
                                 fn = kn * (d - R)
-                        elif d < R:
-                            fn = kn * (d - R)
-                    else:
-                        coh = (fl & FLAG_COHESION) != 0
-                        if wall[j]:
-                            mu = group_mu[group[j]] * mu_scale[i]
-                            c0 = group_c[group[j]]
-                        elif flexural and layer[i] != layer[j]:
-                            mu = 0.0
-                            c0 = 0.0
                         else:
-                            mu = mu_ee * min(mu_scale[i], mu_scale[j])
-                            c0 = c_ee * min(strength_scale[i], strength_scale[j])
-                            if c_per_size > 0.0:
-                                c0 *= R * c_per_size
-                        if d < R or (tensile_law and coh and kn * (d - R) < c0):
                             fn = kn * (d - R)
-                            tx = -ny_
-                            ty = nx_
-                            vt = (vx[j] - vx[i]) * tx + (vy[j] - vy[i]) * ty
-                            xsi = xs[i, s] + vt * dt
-                            trial = ks * xsi
-                            press = -fn  # compression positive
-                            cc = c0 if coh else 0.0
-                            if law == LAW_ADDITIVE or law == LAW_TENSILE_BOND:
-                                limit = mu * press + cc
-                            elif law == LAW_LITERAL:
-                                limit = mu * press
-                                if coh:
-                                    trial += cc if xsi >= 0 else -cc
-                            else:  # LAW_NORMAL, LAW_TENSILE_NORMAL
-                                limit = mu * (press + cc)
-                            if limit < 0.0:
-                                limit = 0.0
-                            if abs(trial) > limit:
-                                trial = limit if trial > 0 else -limit
-                                xsi = trial / ks
-                                if law == LAW_LITERAL and coh:
-                                    xsi = (trial - (cc if trial >= 0 else -cc)) / ks
-                                if first_slip:
-                                    fl = fl & ~FLAG_COHESION
-                            xs[i, s] = xsi
-                            flags[i, s] = fl
-                            ft = trial
-                        else:
-                            xs[i, s] = 0.0
-                            flags[i, s] = fl & ~FLAG_COHESION
-                    if fn == 0.0 and ft == 0.0:
-                        continue
-                    cfx = fn * nx_ - ft * ny_
-                    cfy = fn * ny_ + ft * nx_
-                    fxi += cfx
-                    fyi += cfy
-                    if on_walls and wall[j]:
-                        group_fx[b, group[j]] -= cfx
-                        group_fy[b, group[j]] -= cfy
-                    newton = j >= lo and j < hi and not wall[j]  # j > i in the block: its share of the pair
-                    if newton:
-                        fx[j] -= cfx
-                        fy[j] -= cfy
-                    if want_stress:
-                        lx = ri * nx_
-                        ly = ri * ny_
-                        s_xx -= cfx * lx
-                        s_yy -= cfy * ly
-                        s_xy -= 0.5 * (cfx * ly + cfy * lx)
-                        if newton:  # f_j = −f, l_j = −rj n
-                            lx = radius[j] * nx_
-                            ly = radius[j] * ny_
-                            sxx[j] -= cfx * lx
-                            syy[j] -= cfy * ly
-                            sxy[j] -= 0.5 * (cfx * ly + cfy * lx)
-            fx[i] += fxi
-            fy[i] += fyi
-            if want_stress:
-                area = np.pi * radius[i] * radius[i]
-                if area > 0.0 and active[i] and not wall[i]:
-                    sxx[i] = (sxx[i] + s_xx) / area
-                    syy[i] = (syy[i] + s_yy) / area
-                    sxy[i] = (sxy[i] + s_xy) / area
+                    elif d < R:
+                        fn = kn * (d - R)
                 else:
-                    sxx[i] = 0.0
-                    syy[i] = 0.0
-                    sxy[i] = 0.0
+                    coh = (fl & FLAG_COHESION) != 0
+                    if wall[j]:
+                        mu = group_mu[group[j]] * mu_scale[i]
+                        c0 = group_c[group[j]]
+                    elif flexural and layer[i] != layer[j]:
+                        mu = 0.0
+                        c0 = 0.0
+                    else:
+                        mu = mu_ee * min(mu_scale[i], mu_scale[j])
+                        c0 = c_ee * min(strength_scale[i], strength_scale[j])
+                        if c_per_size > 0.0:
+                            c0 *= R * c_per_size
+                    if d < R or (tensile_law and coh and kn * (d - R) < c0):
+                        fn = kn * (d - R)
+                        tx = -ny_
+                        ty = nx_
+                        vt = (vx[j] - vx[i]) * tx + (vy[j] - vy[i]) * ty
+                        xsi = xs[i, s] + vt * dt
+                        trial = ks * xsi
+                        press = -fn  # compression positive
+                        cc = c0 if coh else 0.0
+                        if law == LAW_ADDITIVE or law == LAW_TENSILE_BOND:
+                            limit = mu * press + cc
+                        elif law == LAW_LITERAL:
+                            limit = mu * press
+                            if coh:
+                                trial += cc if xsi >= 0 else -cc
+                        else:  # LAW_NORMAL, LAW_TENSILE_NORMAL
+                            limit = mu * (press + cc)
+                        if limit < 0.0:
+                            limit = 0.0
+                        if abs(trial) > limit:
+                            trial = limit if trial > 0 else -limit
+                            xsi = trial / ks
+                            if law == LAW_LITERAL and coh:
+                                xsi = (trial - (cc if trial >= 0 else -cc)) / ks
+                            if first_slip:
+                                fl = fl & ~FLAG_COHESION
+                        xs[i, s] = xsi
+                        flags[i, s] = fl
+                        ft = trial
+                    else:
+                        xs[i, s] = 0.0
+                        flags[i, s] = fl & ~FLAG_COHESION
+                if fn == 0.0 and ft == 0.0:
+                    continue
+                cfx = fn * nx_ - ft * ny_
+                cfy = fn * ny_ + ft * nx_
+                fxi += cfx
+                fyi += cfy
+                if on_walls and wall[j]:
+                    group_fx[b, group[j]] -= cfx
+                    group_fy[b, group[j]] -= cfy
+                newton = j >= lo and j < hi and not wall[j]  # j > i in the block: its share of the pair
+                if newton:
+                    fx[j] -= cfx
+                    fy[j] -= cfy
+                if want_stress:
+                    lx = ri * nx_
+                    ly = ri * ny_
+                    s_xx -= cfx * lx
+                    s_yy -= cfy * ly
+                    s_xy -= 0.5 * (cfx * ly + cfy * lx)
+                    if newton:  # f_j = −f, l_j = −rj n
+                        lx = radius[j] * nx_
+                        ly = radius[j] * ny_
+                        sxx[j] -= cfx * lx
+                        syy[j] -= cfy * ly
+                        sxy[j] -= 0.5 * (cfx * ly + cfy * lx)
+        fx[i] += fxi
+        fy[i] += fyi
+        if want_stress:
+            area = np.pi * radius[i] * radius[i]
+            if area > 0.0 and active[i] and not wall[i]:
+                sxx[i] = (sxx[i] + s_xx) / area
+                syy[i] = (syy[i] + s_yy) / area
+                sxy[i] = (sxy[i] + s_xy) / area
+            else:
+                sxx[i] = 0.0
+                syy[i] = 0.0
+                sxy[i] = 0.0
 
 
 @njit(cache=True)
@@ -459,75 +434,132 @@ def kick_drift(e, walls, motion, kicks, drift):
     instead of two, the same arithmetic. Walls take their group's velocity (``walls.vx, walls.vy``).
     Returns the largest squared displacement since (x_ref, y_ref), for the Verlet-skin rebuild test.
     """
-    damping, gx, gy, dt = motion
-    group_vx, group_vy = walls.vx, walls.vy
-    x, y, vx, vy, fx, fy, fx_ext, fy_ext = e.x, e.y, e.vx, e.vy, e.fx, e.fy, e.fx_ext, e.fy_ext
-    inv_mass, wall, active, group, x_ref, y_ref = e.inv_mass, e.wall, e.active, e.group, e.x_ref, e.y_ref
-    n = x.shape[0]
+    n = e.x.shape[0]
     size = (n + _THREAD_BLOCKS - 1) // _THREAD_BLOCKS
     most = np.zeros(_THREAD_BLOCKS)
     for b in prange(_THREAD_BLOCKS):
-        # unsigned bounds: array accesses with i need no negative-index fix-up
-        for i in range(np.uint64(b * size), np.uint64(min((b + 1) * size, n))):
-            if not active[i]:
-                continue
-            if wall[i]:
-                g = group[i]
-                vx[i] = group_vx[g]
-                vy[i] = group_vy[g]
-            else:
-                im = inv_mass[i]
-                h = 0.5 * dt
-                ax = (fx[i] + fx_ext[i]) * im + gx
-                ay = (fy[i] + fy_ext[i]) * im + gy
-                shrink = 1.0 + h * damping * im
-                ux = vx[i]
-                uy = vy[i]
-                for _ in range(kicks):
-                    # implicit in the damping term: stable for any ν dt / m
-                    ux = (ux + h * ax) / shrink
-                    uy = (uy + h * ay) / shrink
-                vx[i] = ux
-                vy[i] = uy
-            if drift:
-                x[i] += vx[i] * dt
-                y[i] += vy[i] * dt
-                ddx = x[i] - x_ref[i]
-                ddy = y[i] - y_ref[i]
-                most[b] = max(most[b], ddx * ddx + ddy * ddy)
+        most[b] = _kick_range(e, e, walls, motion, kicks, drift, b * size, min((b + 1) * size, n))
     return most.max()
 
 
 @njit(cache=True)
-def run_steps(nsteps, start_mid_step, e, c, spare, material, walls, motion, margin, stress_at_end):
+def _kick_range(e, out, walls, motion, kicks, drift, start, stop):
+    """:func:`kick_drift` of the rows ``start`` to ``stop``, the new velocities and positions written into
+    ``out`` (``e`` itself, or the other half of a double buffer: an absent element's are copied);
+    returns the largest squared displacement since (x_ref, y_ref) among them."""
+    damping, gx, gy, dt = motion
+    group_vx, group_vy = walls.vx, walls.vy
+    x, y, vx, vy, fx, fy, fx_ext, fy_ext = e.x, e.y, e.vx, e.vy, e.fx, e.fy, e.fx_ext, e.fy_ext
+    inv_mass, wall, active, group, x_ref, y_ref = e.inv_mass, e.wall, e.active, e.group, e.x_ref, e.y_ref
+    x2, y2, vx2, vy2 = out.x, out.y, out.vx, out.vy
+    most = 0.0
+    # unsigned bounds: array accesses with i need no negative-index fix-up
+    for i in range(np.uint64(start), np.uint64(stop)):
+        if not active[i]:
+            x2[i] = x[i]
+            y2[i] = y[i]
+            vx2[i] = vx[i]
+            vy2[i] = vy[i]
+            continue
+        if wall[i]:
+            g = group[i]
+            ux = group_vx[g]
+            uy = group_vy[g]
+        else:
+            im = inv_mass[i]
+            h = 0.5 * dt
+            ax = (fx[i] + fx_ext[i]) * im + gx
+            ay = (fy[i] + fy_ext[i]) * im + gy
+            shrink = 1.0 + h * damping * im
+            ux = vx[i]
+            uy = vy[i]
+            for _ in range(kicks):
+                # implicit in the damping term: stable for any ν dt / m
+                ux = (ux + h * ax) / shrink
+                uy = (uy + h * ay) / shrink
+        vx2[i] = ux
+        vy2[i] = uy
+        if drift:
+            xi = x[i] + ux * dt
+            yi = y[i] + uy * dt
+            x2[i] = xi
+            y2[i] = yi
+            ddx = xi - x_ref[i]
+            ddy = yi - y_ref[i]
+            most = max(most, ddx * ddx + ddy * ddy)
+        else:
+            x2[i] = x[i]
+            y2[i] = y[i]
+    return most
+
+
+@njit(cache=True, parallel=True)
+def forces_kick_drift(e, out, c, material, walls, motion, want_stress, kicks, drift):
+    """One pass of a step: :func:`contact_forces` on the positions and velocities of ``e``, then, block by
+    block as its forces are complete, :func:`kick_drift` into ``out`` (the other half of a double buffer
+    of x, y, vx, vy: the other blocks still read this block's old values). The same arithmetic as the
+    two kernels one after the other; one pass over the elements and one parallel region instead of two.
+    Returns the largest squared displacement since (x_ref, y_ref)."""
+    n = e.x.shape[0]
+    size = newton_block_size(n)
+    blocks = (n + size - 1) // size
+    most = np.zeros(blocks)
+    for b in prange(blocks):
+        _block_forces(e, c, material, walls, motion[3], want_stress, b, size)
+        most[b] = _kick_range(e, out, walls, motion, kicks, drift, b * size, min((b + 1) * size, n))
+    return most.max()
+
+
+@njit(cache=True)
+def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end):
     """Advance ``nsteps`` velocity-Verlet steps; returns (steps completed, largest neighbour count).
 
+    ``e`` the elements, ``other`` the same records with the other half of the double buffer of x, y,
+    vx, vy (:meth:`cdem_engine.state.State.other_elements`); the result is in ``e`` when it returns.
     ``c`` is the contact list, ``spare`` the arrays a rebuild writes into; ``walls`` the wall groups
     (:class:`cdem_engine.records.Walls`), ``motion`` = (damping, gx, gy, dt); the stress is computed in the
-    last step when ``stress_at_end``. A neighbour count above K means a rebuild overflowed: the step
-    is left after its drift and rebuild attempt, and the caller grows K, rebuilds and calls again
-    with ``start_mid_step``.
+    last step when ``stress_at_end``. Each step after the first opening kick and drift is one
+    :func:`forces_kick_drift`: its forces, its closing half kick and the next step's opening kick
+    and drift. A neighbour count above K means a rebuild overflowed: the step is left after its
+    drift and rebuild attempt, and the caller grows K, rebuilds and calls again with ``start_mid_step``.
     """
     K = c.nb.shape[1]
-    dt = motion[3]
     limit = (0.5 * margin) ** 2
-    # run-time values, not literals: numba would compile kick_drift once for each literal call
-    drift, no_drift, one = nsteps >= 0, nsteps < 0, np.int64(1)
-    for step in range(nsteps):
-        if not (start_mid_step and step == 0):
-            # the closing half kick of the step before (if any) with this step's opening kick and drift
-            moved = kick_drift(e, walls, motion, one if step == 0 else 2 * one, drift)
-            if moved > limit:
-                most = build_neighbours(e, margin, spare, c)
-                if most > K:
-                    return step, most
-                c.nb[:] = spare.nb
-                c.nbn[:] = spare.nbn
-                c.xs[:] = spare.xs
-                c.flags[:] = spare.flags
-                e.x_ref[:] = e.x
-                e.y_ref[:] = e.y
-        contact_forces(e, c, material, walls, dt, stress_at_end and step == nsteps - 1)
-    if nsteps > 0:
-        kick_drift(e, walls, motion, one, no_drift)
-    return nsteps, 0
+    # run-time values, not literals: numba would compile the kernels once for each literal call
+    yes, no, one = nsteps >= 0, nsteps < 0, np.int64(1)
+    now, nxt = e, other
+    done, most = 0, 0
+    if nsteps > 0 and not start_mid_step:
+        moved = kick_drift(now, walls, motion, one, yes)  # the first step's opening kick and drift
+        if moved > limit:
+            most = _rebuild(now, c, spare, margin)
+    while most <= K and done < nsteps:
+        last = done == nsteps - 1
+        moved = forces_kick_drift(now, nxt, c, material, walls, motion, stress_at_end and last,
+                                  one if last else 2 * one, no if last else yes)
+        now, nxt = nxt, now
+        done += 1
+        if not last and moved > limit:
+            most = _rebuild(now, c, spare, margin)
+    if done % 2 == 1:  # the result is in the other half of the buffer
+        e.x[:] = now.x
+        e.y[:] = now.y
+        e.vx[:] = now.vx
+        e.vy[:] = now.vy
+    return (done, most) if most > K else (nsteps, 0)
+
+
+@njit(cache=True)
+def _rebuild(e, c, spare, margin):
+    """The Verlet list rebuilt at the positions of ``e`` (copied into ``c`` unless it overflowed K);
+    returns the largest neighbour count (> K: overflowed, ``c`` unchanged)."""
+    most = build_neighbours(e, margin, spare, c)
+    if most > c.nb.shape[1]:
+        return most
+    c.nb[:] = spare.nb
+    c.nbn[:] = spare.nbn
+    c.xs[:] = spare.xs
+    c.flags[:] = spare.flags
+    e.x_ref[:] = e.x
+    e.y_ref[:] = e.y
+    return most

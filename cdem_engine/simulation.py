@@ -361,8 +361,8 @@ class Simulation:
         motion = (d.damping_ns_per_m, 0.0, -self.params.gravity, d.dt_s)
         done, mid = 0, False
         while done < nsteps:
-            k, most = kernels.run_steps(nsteps - done, mid, s.elements(), s.contacts(), s.spare(), self.material,
-                                        walls, motion, s.margin, stress_at_end)
+            k, most = kernels.run_steps(nsteps - done, mid, s.elements(), s.other_elements(), s.contacts(), s.spare(),
+                                        self.material, walls, motion, s.margin, stress_at_end)
             done += k
             if most:  # a rebuild overflowed K inside the step `done`: grow, rebuild, finish that step
                 s.grow(int(most) + 4)

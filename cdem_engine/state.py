@@ -63,6 +63,7 @@ ELEMENT_FIELDS: dict[str, Field] = {
     "ident": Field(np.int64, None, "the element's identity: its row in the run's files"),
 }
 KERNEL_ELEMENTS = tuple(name for name in ELEMENT_FIELDS if name not in ("weak", "ident"))
+MOTION_FIELDS = ("x", "y", "vx", "vy")  # double-buffered in a step (State.other_elements)
 #: per-contact fields, each element's slots of neighbours: the Verlet list (-1 pads), its length,
 #: the tangential spring displacement (m) and the contact flags. The list is rebuilt into a spare
 #: set of the same arrays (attribute names with a ``2``) and copied back.
@@ -104,6 +105,7 @@ class State:
                 setattr(self, name, np.full(n, f.new, dtype=f.dtype))
         self.K = K
         self._allocate_contacts(n, K)
+        self._other = None
 
     @property
     def n(self) -> int:
@@ -122,6 +124,15 @@ class State:
 
     def elements(self) -> Elements:
         return Elements(*(getattr(self, name) for name in KERNEL_ELEMENTS))
+
+    def other_elements(self) -> Elements:
+        """:meth:`elements` with the other half of the double buffer of x, y, vx, vy that a step writes
+        its new positions and velocities into (:func:`cdem_engine.kernels.run_steps`; what it holds
+        between calls means nothing)."""
+        if self._other is None or self._other["x"].size != self.n:
+            self._other = {name: np.empty(self.n) for name in MOTION_FIELDS}
+        return Elements(*(self._other[name] if name in MOTION_FIELDS else getattr(self, name)
+                          for name in KERNEL_ELEMENTS))
 
     def contacts(self) -> Contacts:
         """The contact list."""

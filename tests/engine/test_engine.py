@@ -263,8 +263,8 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path):
     margin = 100.0 * sim.state.margin  # a skin wide enough that no rebuild falls inside the steps
     copy = copy_module.deepcopy(sim.state)
     x0 = sim.state.x.copy()
-    done, most = kernels.run_steps(7, False, copy.elements(), copy.contacts(), copy.spare(), sim.material, walls,
-                                   motion, margin, False)
+    done, most = kernels.run_steps(7, False, copy.elements(), copy.other_elements(), copy.contacts(), copy.spare(),
+                                   sim.material, walls, motion, margin, False)
     assert (done, most) == (7, 0)
     e, c = sim.state.elements(), sim.state.contacts()
     for _ in range(7):
