@@ -16,7 +16,7 @@
    Our rows are renumbered in Morton order at the neighbour list's first build (the State does it),
    as LAMMPS sorts its atoms spatially.
 
-    python bench/engine_vs_lammps.py [--lammps-bin DIR] [--steps 10000] [--rounds 3] [--quick]
+    python bench/engine_vs_lammps.py [--lammps-bin DIR] [--steps 10000] [--rounds 3] [--beds n10k,n40k] [--quick]
 
 ``--quick``: the 10k bed only, 100 steps, one round, a tiny sample run; without LAMMPS, our side alone on
 a jittered lattice of the same radii (the last line then says that no ratio was measured).
@@ -158,6 +158,8 @@ def main() -> None:
     ap.add_argument("--lammps-bin", help="folder with LAMMPS's lmp and mpirun (a venv's bin)")
     ap.add_argument("--steps", type=int, default=10_000)
     ap.add_argument("--rounds", type=int, default=3, help="timings of each side per packing (median)")
+    ap.add_argument("--beds", default=",".join(PACKINGS), help="the packings to run, of "
+                    f"{', '.join(PACKINGS)} (default: all; the last line is the smallest of their ratios)")
     ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py runs, so that the bench cannot rot")
     args = ap.parse_args()
     from cdem_post.shared.threads import use_threads
@@ -166,7 +168,9 @@ def main() -> None:
     found = find_lammps(args.lammps_bin)
     if found is None and not args.quick:
         sys.exit(LAMMPS_MISSING)
-    tags = ["n10k"] if args.quick else list(PACKINGS)
+    tags = ["n10k"] if args.quick else [tag.strip() for tag in args.beds.split(",")]
+    if any(tag not in PACKINGS for tag in tags):
+        sys.exit(f"--beds {args.beds}: each must be one of {', '.join(PACKINGS)}")
     n_steps, rounds = (100, 1) if args.quick else (args.steps, args.rounds)
     ratios = []
     for tag in tags:

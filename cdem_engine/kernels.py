@@ -532,7 +532,7 @@ def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motio
     if nsteps > 0 and not start_mid_step:
         moved = kick_drift(now, walls, motion, one, yes)  # the first step's opening kick and drift
         if moved > limit:
-            most = _rebuild(now, c, spare, margin)
+            most = rebuild_list(now, c, spare, margin)
     while most <= K and done < nsteps:
         last = done == nsteps - 1
         moved = forces_kick_drift(now, nxt, c, material, walls, motion, stress_at_end and last,
@@ -540,7 +540,7 @@ def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motio
         now, nxt = nxt, now
         done += 1
         if not last and moved > limit:
-            most = _rebuild(now, c, spare, margin)
+            most = rebuild_list(now, c, spare, margin)
     if done % 2 == 1:  # the result is in the other half of the buffer
         e.x[:] = now.x
         e.y[:] = now.y
@@ -550,7 +550,7 @@ def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motio
 
 
 @njit(cache=True)
-def _rebuild(e, c, spare, margin):
+def rebuild_list(e, c, spare, margin):
     """The Verlet list rebuilt at the positions of ``e`` (copied into ``c`` unless it overflowed K);
     returns the largest neighbour count (> K: overflowed, ``c`` unchanged)."""
     most = build_neighbours(e, margin, spare, c)

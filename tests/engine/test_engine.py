@@ -246,34 +246,49 @@ def test_resume_equals_uninterrupted(normal_fault_run, tmp_path):
         assert filecmp.cmp(full / name, folder / name, shallow=False), name
 
 
-def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path):
-    # run_steps fuses each step's closing half kick with the next step's opening kick and drift into
-    # one pass: the result must be that of the plain sequence kick+drift, forces, half kick, bit for bit
+@pytest.mark.parametrize("rebuilds", [False, True])
+def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebuilds):
+    # run_steps makes each step one pass (a Newton block's forces, then its kicks and drift into the
+    # other half of a double buffer): the result must be that of the plain sequence kick+drift,
+    # rebuild when an element moved half the skin, forces, half kick, bit for bit; an absent element
+    # stays where it was through the double buffer (7 steps: the result comes back from its other half)
     sim = Simulation(tiny(), tmp_path / "vv")
     sim.initialise()
     rng = np.random.default_rng(1)
     free = ~sim.state.wall
     sim.state.vx[free] = rng.normal(0, 0.05, free.sum())
     sim.state.vy[free] = rng.normal(0, 0.05, free.sum())
+    gone = np.flatnonzero(free)[[3, 40]]
+    sim.state.remove(np.isin(np.arange(sim.state.n), gone))
     sim._forces_now()
     d = sim.derived
+    margin = sim.state.margin
+    if rebuilds:  # one element fast enough to move more than half the skin in a step: rebuilds inside the steps
+        sim.state.vx[np.flatnonzero(free)[7]] = 2.0 * margin / d.dt_s
+    else:
+        margin = 100.0 * margin  # a skin wide enough that no rebuild falls inside the steps
     gvx, gvy = sim.group_velocities(rest=True)
     walls = sim.walls(gvx, gvy)
     motion = (d.damping_ns_per_m, 0.0, -sim.params.gravity, d.dt_s)
-    margin = 100.0 * sim.state.margin  # a skin wide enough that no rebuild falls inside the steps
     copy = copy_module.deepcopy(sim.state)
-    x0 = sim.state.x.copy()
+    x0, y0 = sim.state.x.copy(), sim.state.y.copy()
     done, most = kernels.run_steps(7, False, copy.elements(), copy.other_elements(), copy.contacts(), copy.spare(),
                                    sim.material, walls, motion, margin, False)
     assert (done, most) == (7, 0)
-    e, c = sim.state.elements(), sim.state.contacts()
+    s = sim.state
+    e, c = s.elements(), s.contacts()
+    built = 0
     for _ in range(7):
-        kernels.kick_drift(e, walls, motion, 1, True)
+        if kernels.kick_drift(e, walls, motion, 1, True) > (0.5 * margin) ** 2:
+            assert kernels.rebuild_list(e, c, s.spare(), margin) <= s.K
+            built += 1
         kernels.contact_forces(e, c, sim.material, walls, d.dt_s, False)
         kernels.kick_drift(e, walls, motion, 1, False)
-    for name in ("x", "y", "vx", "vy", "fx", "fy", "xs", "flags"):
-        assert getattr(copy, name).tobytes() == getattr(sim.state, name).tobytes(), name
-    assert np.abs(sim.state.x - x0).max() > 0.0 and np.abs(sim.state.fx).max() > 0.0  # the elements moved and touch
+    assert (built >= 2) if rebuilds else (built == 0)
+    for name in ("x", "y", "vx", "vy", "fx", "fy", "xs", "flags", "nb", "nbn", "x_ref"):
+        assert getattr(copy, name).tobytes() == getattr(s, name).tobytes(), name
+    assert np.abs(s.x - x0).max() > 0.0 and np.abs(s.fx).max() > 0.0  # the elements moved and touch
+    assert np.array_equal(copy.x[gone], x0[gone]) and np.array_equal(copy.y[gone], y0[gone])
 
 
 def test_same_result_for_one_and_two_threads(tmp_path):
