@@ -1,8 +1,9 @@
 """A roofline of the engine's step: bytes and floating-point work per element-step against this machine's limits.
 
-1. Runs a scenario (default: the fold-and-thrust belt, Fig. 12A) through its equilibration and two
-   increments, so that the contacts are those of a deforming model, and loads its checkpoint (or
-   ``--from FOLDER``, a run folder with a checkpoint).
+1. Runs a scenario (default: the fold-and-thrust belt, Fig. 12A) through its equilibration and the
+   first 5 % of its deformation under cProfile (the profile: where the run's wall time went, the
+   Python between chunks included), so that the contacts are those of a deforming model, and loads
+   its checkpoint (or ``--from FOLDER``, a run folder with a checkpoint).
 2. Measures this machine's copy bandwidth, STREAM-like (``a[:] = b`` in a numba ``prange`` on the
    same threads): at the size of the step's working set (in cache when it fits) and at 512 MB (memory).
 3. Counts the bytes each kernel must move per element-step (every array it touches, once; written
@@ -46,6 +47,7 @@ from cdem_engine import kernels  # noqa: E402
 
 QUICK = ["width=3", "height=1.5", "unit_scaling=100", "total_time=30", "equilibration_time=15", "display_interval=2"]
 LINE = 64  # bytes in a cache line
+DEFORMED = 0.05  # the share of the scenario's deformation run before the measurements
 # floating-point operations, counted in kernels.py (a square root and a division count one each)
 FLOPS_SLOT = 9  # a listed slot: dx, dy, d², R, the reach and its comparison
 FLOPS_PAIR = 40  # an engaged frictional pair: d, n, fn, vt, the spring, the limit, the force, its sums
@@ -58,14 +60,14 @@ def _copy(dst, src):
         dst[k] = src[k]
 
 
-def copy_bandwidth(nbytes: int) -> float:
+def copy_bandwidth(nbytes: int, total: float = 4e9) -> float:
     """Bytes per second of ``a[:] = b`` (read b, write a: counted as 3 × size with the read for ownership),
-    the best of copies moving 4 GB in all (a thread descheduled on this shared machine slows one copy)."""
+    the best of copies moving ``total`` bytes in all (a thread descheduled on this shared machine slows one)."""
     n = max(nbytes // 16, 1024)  # two arrays of float64 make up nbytes
     a, b = np.zeros(n), np.ones(n)
     _copy(a, b)
     best = np.inf
-    for _ in range(max(int(4e9 / (16 * n)), 3)):
+    for _ in range(max(int(total / (16 * n)), 3)):
         t = time.perf_counter()
         _copy(a, b)
         best = min(best, time.perf_counter() - t)
@@ -137,7 +139,7 @@ def prepared_run(scenario: str, folder: str, quick: bool):
     runtime = os.path.join(folder, "runtime.txt")
     if not os.path.exists(os.path.join(folder, "checkpoint.npz")):
         p = scenario_parameters(scenario)
-        keys = QUICK if quick else [f"total_time={p.equilibration_time + 2 * p.display_interval + 1}"]
+        keys = QUICK if quick else [f"total_time={p.equilibration_time + DEFORMED * (p.total_time - p.equilibration_time)}"]
         os.makedirs(folder, exist_ok=True)
         with open(os.path.join(folder, "scenario.txt"), "w") as fh:
             fh.write(format_runtime(p, scenario))
@@ -146,7 +148,7 @@ def prepared_run(scenario: str, folder: str, quick: bool):
         t = time.perf_counter()
         profile.runcall(sim.run, progress=False)
         wall = time.perf_counter() - t
-        print(f"ran {scenario} to its second increment: {sim.state.n:,} elements, {sim.step:,} steps, {wall:.1f} s "
+        print(f"ran {scenario} to {DEFORMED:.0%} of its deformation: {sim.state.n:,} elements, {sim.step:,} steps, {wall:.1f} s "
               f"({sim.state.n * sim.step / wall / 1e6:.1f} M element-steps/s)", flush=True)
         print_profile(pstats.Stats(profile), wall)
     sim = Simulation(read_runtime(runtime), folder)
@@ -219,13 +221,14 @@ def main(argv=None) -> int:
         pairs = engaged_pairs(s)
         listed = float(s.nbn.mean())
         tr = traffic(s)
-        bw_set = copy_bandwidth(int(tr["working_set"]))
-        bw_mem = copy_bandwidth(512 << 20)
+        bw_set = copy_bandwidth(int(tr["working_set"]), 4e8 if args.quick else 4e9)
+        big = (64 if args.quick else 512) << 20
+        bw_mem = copy_bandwidth(big, 4e8 if args.quick else 4e9)
         print(f"{args.scenario}{' (quick)' if args.quick else ''}: {n:,} elements ({int(s.wall.sum()):,} wall), "
               f"{listed:.2f} listed slots and {pairs:.2f} engaged pairs per element, K = {s.K}, {threads} threads; "
               f"working set {tr['working_set'] / 1e6:.1f} MB")
         print(f"copy bandwidth ({threads} threads): {bw_set / 1e9:.1f} GB/s at the working set's size, "
-              f"{bw_mem / 1e9:.1f} GB/s at 512 MB")
+              f"{bw_mem / 1e9:.1f} GB/s at {big >> 20} MB")
         flops = {"forces": FLOPS_SLOT * listed + FLOPS_PAIR * pairs, "kicks": FLOPS_KICK,
                  "step": FLOPS_SLOT * listed + FLOPS_PAIR * pairs + FLOPS_KICK}
         print(f"{'kernel':<26}{'ns/element-step':>16}{'bytes':>8}{'flops':>7}{'GB/s':>7}{'GFLOP/s':>9}"

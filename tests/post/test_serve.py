@@ -93,8 +93,9 @@ def served(tmp_path):
     server.close()
 
 
-@pytest.fixture
-def browser():
+@pytest.fixture(scope="module")
+def chromium():
+    """One browser for the module's tests (a launch takes 1-2 s); each test's pages are closed after it."""
     if CHROMIUM is None:
         pytest.skip("Chromium is not installed (.ci/run installs Debian's package)")
     sync_api = pytest.importorskip("playwright.sync_api")
@@ -102,6 +103,14 @@ def browser():
         b = p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
         yield b
         b.close()
+
+
+@pytest.fixture
+def browser(chromium):
+    """The browser, with every page a test opened closed after it (a page left open keeps polling)."""
+    yield chromium
+    for context in chromium.contexts:
+        context.close()
 
 
 DRAWN = "(k) => { const d = window.Bokeh && Bokeh.documents[0]; const s = d && d.get_model_by_name('elements-' + k); " \
