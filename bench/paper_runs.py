@@ -1,7 +1,8 @@
 """The paper's long runs as a user starts them: the wall time of the fold-and-thrust belt and the rate of Fig. 7A.
 
-Runs ``cdem-engine run`` of two scenarios, each in a fresh process with ``--threads 2`` (the packed
-assembly from the cache, as in a user's second run), and times the whole command:
+Runs ``cdem-engine run`` of two scenarios, each in a fresh process with ``--threads 2``, after a
+``--summary-only`` run that packs its assembly into the cache and a tiny run that compiles the
+kernels (so both sides are timed as a user's second run), and times the whole command:
 
 - ``fold-thrust-belt``: the Fig. 12A set-up without sedimentation (25 x 2.5 units, half radii,
   flexural slip, 1600 s of equilibration and 21,290 s of shortening; 11,969 elements, 1.62 M steps);
@@ -58,6 +59,9 @@ def run(tree: str, scenario: str, work: str, overrides: list[str]) -> tuple[floa
         args += ["--set", key]
     packing = [a if a != folder else folder + "_packing" for a in args]
     subprocess.run([*packing, "--summary-only"], env=env, check=True, cwd=work, capture_output=True)  # packs (cached)
+    # a tiny run first: numba compiles (or loads from its cache) every kernel, as before a user's second run
+    warm = [a if a != folder else folder + "_warm" for a in args] + sum((["--set", k] for k in QUICK), [])
+    subprocess.run(warm, env=env, check=True, cwd=work, capture_output=True)
     t0 = time.perf_counter()
     done = subprocess.run(args, env=env, cwd=work, capture_output=True, text=True)
     wall = time.perf_counter() - t0
