@@ -31,18 +31,13 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
+sys.path.insert(0, ROOT)
+
+from cdem_post.readers.parameters import read_key_values  # noqa: E402
+from cdem_post.shared import runfolder  # noqa: E402
 SCENARIOS = ("normal-fault", "fold-thrust-belt")
 LABELS = {"normal-fault": "Fig. 7A", "fold-thrust-belt": "Fig. 12A (fold-and-thrust belt)"}
 QUICK = ["width=3", "height=1.5", "unit_scaling=100", "total_time=30", "equilibration_time=15", "display_interval=2"]
-
-
-def summary_value(folder: str, key: str) -> float:
-    with open(os.path.join(folder, "model_parameters.txt")) as fh:
-        for line in fh:
-            name, _, value = line.partition("=")
-            if name.strip() == key:
-                return float(value)
-    raise KeyError(f"{key} not in {folder}/model_parameters.txt")
 
 
 def run(tree: str, scenario: str, work: str, overrides: list[str]) -> tuple[float, float]:
@@ -67,8 +62,8 @@ def run(tree: str, scenario: str, work: str, overrides: list[str]) -> tuple[floa
     wall = time.perf_counter() - t0
     if done.returncode != 0:
         sys.exit(f"{scenario} failed with {tree}:\n{done.stderr[-3000:]}")
-    steps = summary_value(folder, "steps_total")
-    return wall, summary_value(folder, "elements") * steps / wall
+    summary = read_key_values(os.path.join(folder, runfolder.PARAMETERS_FILE))
+    return wall, summary["elements"] * summary["steps_total"] / wall
 
 
 def main(argv=None) -> int:

@@ -281,7 +281,7 @@ def _block_forces(e, c, material, walls, dt, want_stress, b, size):
         if active[i] and not wall[i]:
             ri = radius[i]
             for s in range(nbn[i]):
-                j = np.uint32(nb[i, s])
+                j = np.uint32(nb[i, s])  # listed slots hold j >= 0: unsigned, so no negative-index fix-up
                 dx = x[j] - x[i]
                 dy = y[j] - y[i]
                 d2 = dx * dx + dy * dy

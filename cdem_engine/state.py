@@ -145,19 +145,12 @@ class State:
     def rebuild(self) -> None:
         """Renumber the rows (when renumbering) and rebuild the Verlet list now (pairs within the margin
         of touching), widening the slots when needed; every pair's history is carried over."""
-        from cdem_engine.kernels import build_neighbours
+        from cdem_engine.kernels import rebuild_list
 
         if self.renumbering:
             self.renumber()
-        while True:
-            most = build_neighbours(self.elements(), self.margin, self.spare(), self.contacts())
-            if most <= self.K:
-                break
+        while (most := rebuild_list(self.elements(), self.contacts(), self.spare(), self.margin)) > self.K:
             self.grow(int(most) + 4)
-        for name in CONTACT_FIELDS:
-            getattr(self, name)[:] = getattr(self, name + "2")
-        self.x_ref[:] = self.x
-        self.y_ref[:] = self.y
 
     def renumber(self) -> None:
         """Put the rows in Morton order of cells of the neighbour search's size (present elements
