@@ -11,6 +11,7 @@ import cdem_post
 from cdem_engine import kinematic as km
 from cdem_post.analysis.slip import neighbour_slip, pair_slip
 from cdem_post.analysis.structures import structure
+from cdem_post.analysis.structures.rules import FaultRules, StructureRules
 
 R = 62.5  # the assemblies' maximum radius (m)
 BOX = dict(width_r=100.0, height_r=50.0, radius_m=R)
@@ -206,6 +207,29 @@ def test_a_kinematic_wedge_is_measured_at_every_increment():
     assert checked >= 2
 
 
+def test_a_broad_zone_between_rigid_walls_is_found_where_its_ridge_lies_off_its_middle():
+    """Seed 7's model 51 of the benchmark: a reverse zone 9.7 diameters wide with 4.3 of slip, a normal
+    fault beside it. Its ridge lies off the middle of its plateau, so one flank sample falls in the zone
+    and its contrast reads 2.9, under ``broad_contrast`` (3); its walls are rigid (their offset grows by
+    under 6 % 2 r farther out), so it is found, with the answer's dip. Without the rigid walls' rule
+    (``rigid_contrast`` = ``broad_contrast``) it is not."""
+    rng = np.random.default_rng(7)
+    m = [km.random_model(rng) for _ in range(52)][51]
+    r = m.assembly.radius_m
+    broad = [e for e in km.expected_faults(m) if m.faults[e["fault"]].zone_m > 15 * r]
+    assert len(broad) == 1 and broad[0]["sense"] == "reverse"
+    run = _run(m)
+
+    def matched(rules=None):
+        faults = structure(run, "last", rules=rules, progress=False).faults
+        pairs, _ = km.match_faults([np.asarray(g.coords) for g in faults["geometry"]], broad, r)
+        return faults.iloc[pairs[0][0]] if pairs else None
+
+    f = matched()
+    assert f is not None and f["sense"] == "reverse" and abs(f["dip_deg"] - broad[0]["dip_deg"]) < 4.0
+    assert matched(StructureRules(faults=FaultRules(rigid_contrast=3.0))) is None
+
+
 def test_a_seeded_subset_of_the_benchmark():
     """30 small random models of the benchmark (bench/structure_benchmark.py --small): recall and
     precision over the faults of throw >= 2 element diameters, and the errors' 95th percentiles, at
@@ -220,9 +244,9 @@ def test_a_seeded_subset_of_the_benchmark():
         matches += s["matches"]
     recall, precision = tp / (tp + fn), tp / (tp + fp)
     assert tp + fn >= 25
-    # today: recall 0.86 (37 of 43), precision 0.97, dip error median 0.6° (95th percentile 4.4°), throw
-    # error median 2 % (11 %), heave error median 7 % (22 %), sense right 36 of 37
-    assert recall >= 0.85 and precision >= 0.95
+    # today: recall 0.88 (38 of 43), precision 0.97, dip error median 0.6° (95th percentile 4.8°), throw
+    # error median 2 % (12 %), heave error median 8 % (22 %), sense right 37 of 38
+    assert recall >= 0.88 and precision >= 0.95
     dip = np.array([r["dip_error_deg"] for r in matches])
     throw = np.array([r["throw_error"] for r in matches])
     heave = np.array([r["heave_error"] for r in matches if np.isfinite(r["heave_error"])])

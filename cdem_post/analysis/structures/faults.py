@@ -24,7 +24,11 @@ The rule (its parameters are the fields of :class:`FaultRules`; lengths in maxim
    ``min_offset_r``·r (the cross-check with the deformation: strain noise has no offset), and the
    strain is localised on it: γmax along the trace is at least ``min_contrast`` times γmax
    ``contrast_r``·r away on its more strained side (a ridge in a flowing, evenly sheared layer is not a
-   fault). These tests are made on the trace as found; a fault is then measured on the middle of its
+   fault). A zone wider than ``narrow_width_r``·r must stand ``broad_contrast`` times above its walls,
+   or ``rigid_contrast`` times where its walls are rigid: the walls' offset sampled ``rigid_r``·r
+   farther out grows by at most ``rigid_slip`` of the offset just beyond the zone (the walls of a
+   broad shear zone between two blocks carry none of its slip; the walls of a flowing layer's band keep
+   shearing). These tests are made on the trace as found; a fault is then measured on the middle of its
    zone (:func:`recentred`: a ridge drawn on the plateau of a broad shear zone lies anywhere in it).
 6. Pieces of one fault that a crossing zone interrupts are **joined** (:func:`join_pieces`).
 
@@ -478,8 +482,13 @@ def describe(xy, found_in, grid, fields, r, rules, localised: bool = False) -> M
         walls = _median(np.fmax(grid.sample(gamma_field, *(xy[mid] + flank * n[mid]).T),
                                 grid.sample(gamma_field, *(xy[mid] - flank * n[mid]).T)))
         # a zone wider than narrow_width_r is a fault only where its walls barely strain (a flowing layer's
-        # broad shear is not one)
-        if not on >= (fr.min_contrast if width <= fr.narrow_width_r * r else fr.broad_contrast) * walls:
+        # broad shear is not one): it stands well above them, or somewhat above rigid walls (a ridge off the
+        # middle of a broad zone's plateau has one flank sample inside the zone)
+        if width <= fr.narrow_width_r * r:
+            if not on >= fr.min_contrast * walls:
+                return None
+        elif not (on >= fr.broad_contrast * walls
+                  or on >= fr.rigid_contrast * walls and _walls_rigid(fields, grid, xy[mid], n[mid], flank, r, fr)):
             return None
         # measured on the middle of its zone
         moved = recentred(xy, gamma_field, grid, r)
@@ -639,6 +648,19 @@ def _walls_du(fields, grid: ElementGrid, points, normals, side_m: float) -> np.n
     hw, fw = points + side_m * normals, points - side_m * normals
     return np.column_stack([grid.sample(fields["ux"], *hw.T) - grid.sample(fields["ux"], *fw.T),
                             grid.sample(fields["uy"], *hw.T) - grid.sample(fields["uy"], *fw.T)])
+
+
+def _walls_rigid(fields, grid: ElementGrid, points, normals, beyond_m: float, r: float, fr: FaultRules) -> bool:
+    """Whether a zone's walls carry none of its slip: their relative displacement (median along the trace)
+    sampled ``rigid_r``·r farther out than ``beyond_m`` differs from that sampled at ``beyond_m`` by at
+    most ``rigid_slip`` times the latter."""
+    near = _walls_du(fields, grid, points, normals, beyond_m)
+    far = _walls_du(fields, grid, points, normals, beyond_m + fr.rigid_r * r)
+    ok = np.isfinite(near).all(axis=1) & np.isfinite(far).all(axis=1)
+    if ok.sum() < 2:
+        return False
+    slip = np.median(near[ok], axis=0)
+    return bool(np.hypot(*(np.median(far[ok], axis=0) - slip)) <= fr.rigid_slip * np.hypot(*slip))
 
 
 def _offset(fields, grid: ElementGrid, points, normals, side_m: float):

@@ -32,6 +32,9 @@ class FaultRules:
     min_contrast: float = 1.0
     narrow_width_r: float = 10.0
     broad_contrast: float = 3.0
+    rigid_contrast: float = 2.0
+    rigid_r: float = 2.0
+    rigid_slip: float = 0.06
     join_gap_r: float = 40.0
     join_dip_deg: float = 20.0
     join_chord_deg: float = 30.0
