@@ -230,6 +230,24 @@ def test_a_broad_zone_between_rigid_walls_is_found_where_its_ridge_lies_off_its_
     assert matched(StructureRules(faults=FaultRules(rigid_contrast=3.0))) is None
 
 
+def test_walls_are_rigid_where_they_carry_none_of_a_zone_s_slip():
+    """A 20 m band across a 200 x 100 m grid (r = 1 m), its walls sampled 12 m either side of its middle and
+    2 m farther out: slip confined to the band (with or without a faint strain of its walls, 0.4 %) is
+    between rigid walls; the same band in a layer that shears throughout (its walls add 17 % over 2 m) is not."""
+    from cdem_post.analysis.structures.faults import _walls_rigid
+    from cdem_post.analysis.structures.image import ElementGrid
+
+    grid = ElementGrid(0.0, 0.0, 1.0, np.zeros((100, 200), np.int32))
+    y = grid.to_xy(np.arange(100), 0)[1][:, None] * np.ones((1, 200))
+    band = 10.0 * np.clip((y - 40.0) / 20.0, 0.0, 1.0)  # 10 m of slip across y = 40-60 m
+    points = np.column_stack([np.linspace(20.0, 180.0, 50), np.full(50, 50.0)])
+    normals = np.tile([0.0, 1.0], (50, 1))
+    fr = FaultRules()
+    for ux, rigid in ((band, True), (band + 0.01 * y, True), (0.5 * y, False)):
+        fields = {"ux": ux, "uy": np.zeros_like(ux)}
+        assert _walls_rigid(fields, grid, points, normals, 12.0, 1.0, fr) is rigid
+
+
 def test_a_seeded_subset_of_the_benchmark():
     """30 small random models of the benchmark (bench/structure_benchmark.py --small): recall and
     precision over the faults of throw >= 2 element diameters, and the errors' 95th percentiles, at
