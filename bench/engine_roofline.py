@@ -60,6 +60,18 @@ def _copy(dst, src):
         dst[k] = src[k]
 
 
+def _one_pass(code: int):
+    """``kernels.forces_kick_drift`` without the stress, for a material of ``plain_material`` code ``code``, as
+    ``run_steps`` calls it (its two literal arguments fixed here: a literal from Python is typed anew at
+    every call)."""
+
+    @njit
+    def one_pass(now, nxt, c, material, walls, motion, kicks, drift):
+        return kernels.forces_kick_drift(now, nxt, c, material, walls, motion, False, kicks, drift, code)
+
+    return one_pass
+
+
 def copy_bandwidth(nbytes: int, total: float = 4e9) -> float:
     """Bytes per second of ``a[:] = b`` (read b, write a: counted as 3 × size with the read for ownership),
     the best of copies moving ``total`` bytes in all (a thread descheduled on this shared machine slows one)."""
@@ -179,6 +191,7 @@ def main(argv=None) -> int:
         motion = (d.damping_ns_per_m, 0.0, -sim.params.gravity, d.dt_s)
         e, other, c, spare = s.elements(), s.other_elements(), s.contacts(), s.spare()
         two, yes = np.int64(2), True
+        one_pass = _one_pass(kernels.plain_material(sim.material))
         limit = (0.5 * s.margin) ** 2
         t_kicks = t_forces = t_pass = t_build = t_run = 0.0
         rebuilds = 0
@@ -188,7 +201,7 @@ def main(argv=None) -> int:
         kernels.run_steps(2, False, e, other, c, spare, sim.material, walls, motion, s.margin, False)
         kernels.kick_drift(e, walls, motion, two, yes)
         kernels.contact_forces(e, c, sim.material, walls, d.dt_s, False)
-        kernels.forces_kick_drift(e, other, c, sim.material, walls, motion, False, two, yes)  # e stays as it was
+        one_pass(e, other, c, sim.material, walls, motion, two, yes)  # e stays as it was
         # the three ways in alternating chunks: this shared machine's speed drifts within seconds
         for _ in range(rounds):
             for _ in range(chunk):  # the two kernels one after the other (as run_steps did before issue 35)
@@ -207,7 +220,7 @@ def main(argv=None) -> int:
             now, nxt = e, other
             for _ in range(chunk):  # the one pass of a step (an even count: the result is back in e)
                 t0 = time.perf_counter()
-                moved = kernels.forces_kick_drift(now, nxt, c, sim.material, walls, motion, False, two, yes)
+                moved = one_pass(now, nxt, c, sim.material, walls, motion, two, yes)
                 t_pass += time.perf_counter() - t0
                 now, nxt = nxt, now
                 if moved > limit:

@@ -73,13 +73,14 @@ their prescribed velocities. Elements do not rotate (translational degrees of fr
 the brief's force sum).
 
 Why the loops look as they do (pairs computed once per Newton block, unsigned indices, one pass per
-step) is told in docs/benchmarks.md, with the measurements: the roofline of the step.
+step, the law of a plain material compiled alone: :func:`plain_material`) is told in docs/benchmarks.md,
+with the measurements: the roofline of the step.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 from cdem_engine.records import (LAW_ADDITIVE, LAW_LITERAL, LAW_TENSILE_BOND, MODEL_BONDED,  # noqa: F401
                                  LAW_NORMAL, LAW_TENSILE_NORMAL, MODEL_FRICTIONAL, VISCOUS_REACH)
@@ -92,6 +93,7 @@ FLAG_VISCOUS = np.int8(8)  # either element is in the viscous interval: the visc
 ROW_PIECE = np.int8(1)  # e.wall_row: an element of a smooth row
 ROW_FIRST = np.int8(2)  # ... its first element (the row's rounded start)
 ROW_LAST = np.int8(4)  # ... its last element (the row's rounded end)
+PLAIN, PLAIN_FIRST_SLIP, PLAIN_FLEXURAL = 1, 2, 4  # plain_material's code
 _THREAD_BLOCKS = 64  # the parallel loops' share-out: chunks of consecutive elements
 _NEWTON_BLOCKS = 8  # at least; doubled while each block would still hold >= _NEWTON_MIN_SIZE elements
 _NEWTON_MIN_SIZE = 4096
@@ -262,18 +264,31 @@ def contact_forces(e, c, material, walls, dt, want_stress):
     row per Newton block, when the accumulators have the rows).
     """
     size = newton_block_size(e.x.shape[0])
-    for b in prange((e.x.shape[0] + size - 1) // size):
-        _block_forces(e, c, material, walls, dt, want_stress, b, size)
+    blocks = (e.x.shape[0] + size - 1) // size
+    if want_stress:  # (the force kernel takes it as a literal)
+        for b in prange(blocks):
+            _block_forces(e, c, material, walls, dt, True, b, size, 0)
+    else:
+        for b in prange(blocks):
+            _block_forces(e, c, material, walls, dt, False, b, size, 0)
 
 
 @njit(cache=True)
-def _block_forces(e, c, material, walls, dt, want_stress, b, size):
+def _block_forces(e, c, material, walls, dt, want_stress, b, size, plain):
     """:func:`contact_forces` of the rows of Newton block ``b`` (``size`` elements each): the forces
-    on its elements are complete when it returns (a pair across blocks is computed from both sides)."""
+    on its elements are complete when it returns (a pair across blocks is computed from both sides).
+    ``plain`` and ``want_stress`` are literals (compiled once for each value): ``plain``, :func:`plain_material`'s
+    code, other than 0 compiles the law of a plain material alone, with its first slip and flexural slip
+    as constants, without the other models' and laws' branches (the same arithmetic)."""
+    literally(plain)
+    literally(want_stress)
     kn, ks, mu_ee, c_ee = material.kn, material.ks, material.friction, material.cohesion
-    model, r0, first_slip, flexural = material.model, material.breaking_strain, material.first_slip, material.flexural_slip
-    law, c_per_size, dashpot = material.law, material.cohesion_per_size, material.dashpot
-    has_dashpots = dashpot > 0.0
+    r0, c_per_size, dashpot = material.breaking_strain, material.cohesion_per_size, material.dashpot
+    first_slip = (plain & PLAIN_FIRST_SLIP) != 0 if plain else material.first_slip
+    flexural = (plain & PLAIN_FLEXURAL) != 0 if plain else material.flexural_slip
+    model = MODEL_FRICTIONAL if plain else material.model
+    law = LAW_NORMAL if plain else material.law
+    has_dashpots = False if plain else dashpot > 0.0
     group_mu, group_c, row_ux, row_uy, row_half = walls.friction, walls.cohesion, walls.ux, walls.uy, walls.half
     group_fx, group_fy = walls.fx, walls.fy
     x, y, vx, vy, radius, active, wall = e.x, e.y, e.vx, e.vy, e.radius, e.active, e.wall
@@ -537,23 +552,36 @@ def _kick_range(e, out, walls, motion, kicks, drift, start, stop):
 
 
 @njit(cache=True, parallel=True)
-def forces_kick_drift(e, out, c, material, walls, motion, want_stress, kicks, drift):
+def forces_kick_drift(e, out, c, material, walls, motion, want_stress, kicks, drift, plain):
     """One pass of a step: :func:`contact_forces` on the positions and velocities of ``e``, then, block by
     block as its forces are complete, :func:`kick_drift` into ``out`` (the other half of a double buffer
     of x, y, vx, vy: the other blocks still read this block's old values). The same arithmetic as the
     two kernels one after the other; one pass over the elements and one parallel region instead of two.
+    ``want_stress`` and ``plain`` (:func:`plain_material`'s code) are literals: compiled for each value.
     Returns the largest squared displacement since (x_ref, y_ref)."""
+    literally(plain)
+    literally(want_stress)
     n = e.x.shape[0]
     size = newton_block_size(n)
     blocks = (n + size - 1) // size
     most = np.zeros(blocks)
     for b in prange(blocks):
-        _block_forces(e, c, material, walls, motion[3], want_stress, b, size)
+        _block_forces(e, c, material, walls, motion[3], want_stress, b, size, plain)
         most[b] = _kick_range(e, out, walls, motion, kicks, drift, b * size, min((b + 1) * size, n))
     return most.max()
 
 
 @njit(cache=True)
+def plain_material(material) -> int:
+    """0, or for a plain material (frictional-cohesive, the normal cohesion law, no dashpots: the engine's
+    default and every paper set-up) a code: PLAIN, plus PLAIN_FIRST_SLIP and PLAIN_FLEXURAL when it has
+    them. The force kernel is compiled for each code (docs/benchmarks.md, the roofline of the step): a
+    plain material's has no branches of the other models and laws, and its two switches are constants."""
+    if material.model != MODEL_FRICTIONAL or material.law != LAW_NORMAL or material.dashpot != 0.0:
+        return 0
+    return PLAIN | (PLAIN_FIRST_SLIP if material.first_slip else 0) | (PLAIN_FLEXURAL if material.flexural_slip else 0)
+
+
 def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end):
     """Advance ``nsteps`` velocity-Verlet steps; returns (steps completed, largest neighbour count).
 
@@ -566,6 +594,33 @@ def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motio
     and drift. A neighbour count above K means a rebuild overflowed: the step is left after its
     drift and rebuild attempt, and the caller grows K, rebuilds and calls again with ``start_mid_step``.
     """
+    code = plain_material(material)
+    steps = _STEPS.get(code)
+    if steps is None:
+        steps = _STEPS[code] = _steps_for(code)
+    return steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end)
+
+
+_STEPS: dict = {}  # plain_material's code -> its compiled steps
+
+
+def _steps_for(code: int):
+    """:func:`_run_steps` with ``plain`` the constant ``code``: a function of its own for each code, so that
+    a call from Python is dispatched on its types alone (a literal argument from Python is typed anew at
+    every call: 20 ms)."""
+
+    @njit(cache=True)
+    def steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end):
+        return _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end,
+                          code)
+
+    return steps
+
+
+@njit(cache=True)
+def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end, plain):
+    """:func:`run_steps` with ``plain`` (:func:`plain_material`'s code) a literal."""
+    literally(plain)
     K = c.nb.shape[1]
     limit = (0.5 * margin) ** 2
     # run-time values, not literals: numba would compile the kernels once for each literal call
@@ -578,8 +633,11 @@ def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motio
             most = rebuild_list(now, c, spare, margin)
     while most <= K and done < nsteps:
         last = done == nsteps - 1
-        moved = forces_kick_drift(now, nxt, c, material, walls, motion, stress_at_end and last,
-                                  one if last else 2 * one, no if last else yes)
+        if last and stress_at_end:  # (the stress a literal: the other steps' pass has none of its work)
+            moved = forces_kick_drift(now, nxt, c, material, walls, motion, True, one, no, plain)
+        else:
+            moved = forces_kick_drift(now, nxt, c, material, walls, motion, False, one if last else 2 * one,
+                                      no if last else yes, plain)
         now, nxt = nxt, now
         done += 1
         if not last and moved > limit:

@@ -16,7 +16,7 @@ import cdem_post
 from cdem_engine import kernels, simulation
 from cdem_engine.cli import main as engine_main
 from cdem_engine.constants import KN_TABLE1, derive
-from cdem_engine.records import walls as walls_record
+from cdem_engine.records import LAW_CODES, MODEL_CODES, material, walls as walls_record
 from cdem_engine.runtime import read_runtime
 from cdem_engine.scenarios import scenario_parameters
 from cdem_engine.simulation import Simulation
@@ -235,13 +235,17 @@ def test_resume_equals_uninterrupted(normal_fault_run, tmp_path):
     assert_same_files(full, folder, [f"modelresults{k}.txt" for k in range(sim_full.increments_after + 2)])
 
 
-@pytest.mark.parametrize("rebuilds", [False, True])
-def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebuilds):
+@pytest.mark.parametrize("rebuilds, material", [(False, ()), (True, ()),
+                                               (False, ("flexural_slip=true", "first_slip=false"))])
+def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebuilds, material):
     # run_steps makes each step one pass (a Newton block's forces, then its kicks and drift into the
     # other half of a double buffer): the result must be that of the plain sequence kick+drift,
     # rebuild when an element moved half the skin, forces, half kick, bit for bit; an absent element
-    # stays where it was through the double buffer (7 steps: the result comes back from its other half)
-    sim = Simulation(tiny(), tmp_path / "vv")
+    # stays where it was through the double buffer (7 steps: the result comes back from its other half).
+    # run_steps compiles the law of a plain material alone (kernels.plain_material: codes 3 and 5 here),
+    # contact_forces the general one: the same arithmetic, so the same bits
+    sim = Simulation(tiny(*material), tmp_path / "vv")
+    assert kernels.plain_material(sim.material) == (5 if material else 3)
     sim.initialise()
     rng = np.random.default_rng(1)
     free = ~sim.state.wall
@@ -278,6 +282,17 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
         assert getattr(copy, name).tobytes() == getattr(s, name).tobytes(), name
     assert np.abs(s.x - x0).max() > 0.0 and np.abs(s.fx).max() > 0.0  # the elements moved and touch
     assert np.array_equal(copy.x[gone], x0[gone]) and np.array_equal(copy.y[gone], y0[gone])
+
+
+def test_only_a_plain_material_has_the_plain_law_compiled_alone():
+    """kernels.plain_material: frictional-cohesive with the normal law and no dashpots, its first slip and
+    flexural slip in the code; any other model, law or a dashpot is 0 (the general kernel)."""
+    code = lambda **m: kernels.plain_material(material(kn=1e9, ks=1e9, **m))  # noqa: E731
+    assert code() == kernels.PLAIN
+    assert code(first_slip=True, flexural_slip=True) == kernels.PLAIN | kernels.PLAIN_FIRST_SLIP | kernels.PLAIN_FLEXURAL
+    assert code(model=MODEL_CODES["bonded"]) == 0
+    assert all(code(law=LAW_CODES[name]) == 0 for name in LAW_CODES if name != "normal")
+    assert code(dashpot=1.0) == 0
 
 
 def test_same_result_for_one_and_two_threads(tmp_path):
