@@ -626,23 +626,28 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
     # run-time values, not literals: numba would compile the kernels once for each literal call
     yes, no, one = nsteps >= 0, nsteps < 0, np.int64(1)
     now, nxt = e, other
-    done, most = 0, 0
+    done, most, flipped = 0, 0, False
     if nsteps > 0 and not start_mid_step:
         moved = kick_drift(now, walls, motion, one, yes)  # the first step's opening kick and drift
         if moved > limit:
             most = rebuild_list(now, c, spare, margin)
     while most <= K and done < nsteps:
         last = done == nsteps - 1
-        if last and stress_at_end:  # (the stress a literal: the other steps' pass has none of its work)
-            moved = forces_kick_drift(now, nxt, c, material, walls, motion, True, one, no, plain)
-        else:
-            moved = forces_kick_drift(now, nxt, c, material, walls, motion, False, one if last else 2 * one,
-                                      no if last else yes, plain)
+        if last and stress_at_end:
+            # the last step's forces with the stress and its closing half kick, in place: the general kernel,
+            # compiled once for every material (the same arithmetic as the one pass)
+            contact_forces(now, c, material, walls, motion[3], yes)
+            kick_drift(now, walls, motion, one, no)
+            done += 1
+            break
+        moved = forces_kick_drift(now, nxt, c, material, walls, motion, False, one if last else 2 * one,
+                                  no if last else yes, plain)
         now, nxt = nxt, now
+        flipped = not flipped
         done += 1
         if not last and moved > limit:
             most = rebuild_list(now, c, spare, margin)
-    if done % 2 == 1:  # the result is in the other half of the buffer
+    if flipped:  # the result is in the other half of the buffer
         e.x[:] = now.x
         e.y[:] = now.y
         e.vx[:] = now.vx

@@ -235,15 +235,16 @@ def test_resume_equals_uninterrupted(normal_fault_run, tmp_path):
     assert_same_files(full, folder, [f"modelresults{k}.txt" for k in range(sim_full.increments_after + 2)])
 
 
-@pytest.mark.parametrize("rebuilds, material", [(False, ()), (True, ()),
-                                               (False, ("flexural_slip=true", "first_slip=false"))])
-def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebuilds, material):
+@pytest.mark.parametrize("rebuilds, material, stress", [(False, (), False), (True, (), False),
+                                                       (False, ("flexural_slip=true", "first_slip=false"), True)])
+def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebuilds, material, stress):
     # run_steps makes each step one pass (a Newton block's forces, then its kicks and drift into the
     # other half of a double buffer): the result must be that of the plain sequence kick+drift,
     # rebuild when an element moved half the skin, forces, half kick, bit for bit; an absent element
     # stays where it was through the double buffer (7 steps: the result comes back from its other half).
     # run_steps compiles the law of a plain material alone (kernels.plain_material: codes 3 and 5 here),
-    # contact_forces the general one: the same arithmetic, so the same bits
+    # contact_forces the general one: the same arithmetic, so the same bits. With the stress, the last step's
+    # forces carry it (run_steps computes them with contact_forces, in place)
     sim = Simulation(tiny(*material), tmp_path / "vv")
     assert kernels.plain_material(sim.material) == (5 if material else 3)
     sim.initialise()
@@ -266,19 +267,20 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
     copy = copy_module.deepcopy(sim.state)
     x0, y0 = sim.state.x.copy(), sim.state.y.copy()
     done, most = kernels.run_steps(7, False, copy.elements(), copy.other_elements(), copy.contacts(), copy.spare(),
-                                   sim.material, walls, motion, margin, False)
+                                   sim.material, walls, motion, margin, stress)
     assert (done, most) == (7, 0)
     s = sim.state
     e, c = s.elements(), s.contacts()
     built = 0
-    for _ in range(7):
+    for k in range(7):
         if kernels.kick_drift(e, walls, motion, 1, True) > (0.5 * margin) ** 2:
             assert kernels.rebuild_list(e, c, s.spare(), margin) <= s.K
             built += 1
-        kernels.contact_forces(e, c, sim.material, walls, d.dt_s, False)
+        kernels.contact_forces(e, c, sim.material, walls, d.dt_s, stress and k == 6)
         kernels.kick_drift(e, walls, motion, 1, False)
     assert (built >= 2) if rebuilds else (built == 0)
-    for name in ("x", "y", "vx", "vy", "fx", "fy", "xs", "flags", "nb", "nbn", "x_ref"):
+    assert not stress or np.abs(s.sxx).max() > 0.0
+    for name in ("x", "y", "vx", "vy", "fx", "fy", "xs", "flags", "nb", "nbn", "x_ref") + ("sxx", "syy", "sxy") * stress:
         assert getattr(copy, name).tobytes() == getattr(s, name).tobytes(), name
     assert np.abs(s.x - x0).max() > 0.0 and np.abs(s.fx).max() > 0.0  # the elements moved and touch
     assert np.array_equal(copy.x[gone], x0[gone]) and np.array_equal(copy.y[gone], y0[gone])
