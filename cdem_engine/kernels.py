@@ -93,7 +93,7 @@ FLAG_VISCOUS = np.int8(8)  # either element is in the viscous interval: the visc
 ROW_PIECE = np.int8(1)  # e.wall_row: an element of a smooth row
 ROW_FIRST = np.int8(2)  # ... its first element (the row's rounded start)
 ROW_LAST = np.int8(4)  # ... its last element (the row's rounded end)
-PLAIN, PLAIN_FIRST_SLIP, PLAIN_FLEXURAL = 1, 2, 4  # plain_material's code
+PLAIN = 1  # plain_material's code of a plain material
 _THREAD_BLOCKS = 64  # the parallel loops' share-out: chunks of consecutive elements
 _NEWTON_BLOCKS = 8  # at least; doubled while each block would still hold >= _NEWTON_MIN_SIZE elements
 _NEWTON_MIN_SIZE = 4096
@@ -278,14 +278,13 @@ def _block_forces(e, c, material, walls, dt, want_stress, b, size, plain):
     """:func:`contact_forces` of the rows of Newton block ``b`` (``size`` elements each): the forces
     on its elements are complete when it returns (a pair across blocks is computed from both sides).
     ``plain`` and ``want_stress`` are literals (compiled once for each value): ``plain``, :func:`plain_material`'s
-    code, other than 0 compiles the law of a plain material alone, with its first slip and flexural slip
-    as constants, without the other models' and laws' branches (the same arithmetic)."""
+    code, PLAIN compiles the law of a plain material alone, without the other models' and laws' branches
+    (the same arithmetic)."""
     literally(plain)
     literally(want_stress)
     kn, ks, mu_ee, c_ee = material.kn, material.ks, material.friction, material.cohesion
     r0, c_per_size, dashpot = material.breaking_strain, material.cohesion_per_size, material.dashpot
-    first_slip = (plain & PLAIN_FIRST_SLIP) != 0 if plain else material.first_slip
-    flexural = (plain & PLAIN_FLEXURAL) != 0 if plain else material.flexural_slip
+    first_slip, flexural = material.first_slip, material.flexural_slip
     model = MODEL_FRICTIONAL if plain else material.model
     law = LAW_NORMAL if plain else material.law
     has_dashpots = False if plain else dashpot > 0.0
@@ -573,13 +572,14 @@ def forces_kick_drift(e, out, c, material, walls, motion, want_stress, kicks, dr
 
 @njit(cache=True)
 def plain_material(material) -> int:
-    """0, or for a plain material (frictional-cohesive, the normal cohesion law, no dashpots: the engine's
-    default and every paper set-up) a code: PLAIN, plus PLAIN_FIRST_SLIP and PLAIN_FLEXURAL when it has
-    them. The force kernel is compiled for each code (docs/benchmarks.md, the roofline of the step): a
-    plain material's has no branches of the other models and laws, and its two switches are constants."""
+    """PLAIN for a plain material (frictional-cohesive, the normal cohesion law, no dashpots: the engine's
+    default and every paper set-up), else 0. The force kernel is compiled for each code (docs/benchmarks.md,
+    the roofline of the step): a plain material's has no branches of the other models and laws. (First
+    slip and flexural slip as constants too gained 1.30-1.34 against 1.28, for four times the compiled
+    variants.)"""
     if material.model != MODEL_FRICTIONAL or material.law != LAW_NORMAL or material.dashpot != 0.0:
         return 0
-    return PLAIN | (PLAIN_FIRST_SLIP if material.first_slip else 0) | (PLAIN_FLEXURAL if material.flexural_slip else 0)
+    return PLAIN
 
 
 def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end):

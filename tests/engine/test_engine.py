@@ -242,11 +242,11 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
     # other half of a double buffer): the result must be that of the plain sequence kick+drift,
     # rebuild when an element moved half the skin, forces, half kick, bit for bit; an absent element
     # stays where it was through the double buffer (7 steps: the result comes back from its other half).
-    # run_steps compiles the law of a plain material alone (kernels.plain_material: codes 3 and 5 here),
-    # contact_forces the general one: the same arithmetic, so the same bits. With the stress, the last step's
+    # run_steps compiles the law of a plain material alone (kernels.plain_material), contact_forces the
+    # general one: the same arithmetic, so the same bits. With the stress, the last step's
     # forces carry it (run_steps computes them with contact_forces, in place)
     sim = Simulation(tiny(*material), tmp_path / "vv")
-    assert kernels.plain_material(sim.material) == (5 if material else 3)
+    assert kernels.plain_material(sim.material) == kernels.PLAIN
     sim.initialise()
     rng = np.random.default_rng(1)
     free = ~sim.state.wall
@@ -287,11 +287,11 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
 
 
 def test_only_a_plain_material_has_the_plain_law_compiled_alone():
-    """kernels.plain_material: frictional-cohesive with the normal law and no dashpots, its first slip and
-    flexural slip in the code; any other model, law or a dashpot is 0 (the general kernel)."""
+    """kernels.plain_material: frictional-cohesive with the normal law and no dashpots, with or without first
+    slip and flexural slip, is PLAIN; any other model, law or a dashpot is 0 (the general kernel)."""
     code = lambda **m: kernels.plain_material(material(kn=1e9, ks=1e9, **m))  # noqa: E731
     assert code() == kernels.PLAIN
-    assert code(first_slip=True, flexural_slip=True) == kernels.PLAIN | kernels.PLAIN_FIRST_SLIP | kernels.PLAIN_FLEXURAL
+    assert code(first_slip=True, flexural_slip=True) == kernels.PLAIN
     assert code(model=MODEL_CODES["bonded"]) == 0
     assert all(code(law=LAW_CODES[name]) == 0 for name in LAW_CODES if name != "normal")
     assert code(dashpot=1.0) == 0
