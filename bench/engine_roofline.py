@@ -61,13 +61,12 @@ def _copy(dst, src):
 
 
 def _one_pass(code: int):
-    """``kernels.forces_kick_drift`` without the stress, for a material of ``plain_material`` code ``code``, as
-    ``run_steps`` calls it (its two literal arguments fixed here: a literal from Python is typed anew at
-    every call)."""
+    """``kernels.forces_kick_drift`` for a material of ``plain_material`` code ``code``, as ``run_steps`` calls
+    it (its literal argument fixed here: a literal from Python is typed anew at every call)."""
 
     @njit
     def one_pass(now, nxt, c, material, walls, motion, kicks, drift):
-        return kernels.forces_kick_drift(now, nxt, c, material, walls, motion, False, kicks, drift, code)
+        return kernels.forces_kick_drift(now, nxt, c, material, walls, motion, kicks, drift, code)
 
     return one_pass
 

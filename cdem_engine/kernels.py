@@ -79,6 +79,8 @@ with the measurements: the roofline of the step.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numba import literally, njit, prange
 
@@ -551,21 +553,21 @@ def _kick_range(e, out, walls, motion, kicks, drift, start, stop):
 
 
 @njit(cache=True, parallel=True)
-def forces_kick_drift(e, out, c, material, walls, motion, want_stress, kicks, drift, plain):
+def forces_kick_drift(e, out, c, material, walls, motion, kicks, drift, plain):
     """One pass of a step: :func:`contact_forces` on the positions and velocities of ``e``, then, block by
     block as its forces are complete, :func:`kick_drift` into ``out`` (the other half of a double buffer
     of x, y, vx, vy: the other blocks still read this block's old values). The same arithmetic as the
     two kernels one after the other; one pass over the elements and one parallel region instead of two.
-    ``want_stress`` and ``plain`` (:func:`plain_material`'s code) are literals: compiled for each value.
+    No stress (:func:`run_steps` computes the last step's with :func:`contact_forces`). ``plain``
+    (:func:`plain_material`'s code) is a literal: compiled for each value.
     Returns the largest squared displacement since (x_ref, y_ref)."""
     literally(plain)
-    literally(want_stress)
     n = e.x.shape[0]
     size = newton_block_size(n)
     blocks = (n + size - 1) // size
     most = np.zeros(blocks)
     for b in prange(blocks):
-        _block_forces(e, c, material, walls, motion[3], want_stress, b, size, plain)
+        _block_forces(e, c, material, walls, motion[3], False, b, size, plain)
         most[b] = _kick_range(e, out, walls, motion, kicks, drift, b * size, min((b + 1) * size, n))
     return most.max()
 
@@ -594,16 +596,11 @@ def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motio
     and drift. A neighbour count above K means a rebuild overflowed: the step is left after its
     drift and rebuild attempt, and the caller grows K, rebuilds and calls again with ``start_mid_step``.
     """
-    code = plain_material(material)
-    steps = _STEPS.get(code)
-    if steps is None:
-        steps = _STEPS[code] = _steps_for(code)
+    steps = _steps_for(plain_material(material))
     return steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end)
 
 
-_STEPS: dict = {}  # plain_material's code -> its compiled steps
-
-
+@functools.cache
 def _steps_for(code: int):
     """:func:`_run_steps` with ``plain`` the constant ``code``: a function of its own for each code, so that
     a call from Python is dispatched on its types alone (a literal argument from Python is typed anew at
@@ -640,8 +637,8 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
             kick_drift(now, walls, motion, one, no)
             done += 1
             break
-        moved = forces_kick_drift(now, nxt, c, material, walls, motion, False, one if last else 2 * one,
-                                  no if last else yes, plain)
+        moved = forces_kick_drift(now, nxt, c, material, walls, motion, one if last else 2 * one, no if last else yes,
+                                  plain)
         now, nxt = nxt, now
         flipped = not flipped
         done += 1
