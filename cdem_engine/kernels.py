@@ -168,6 +168,8 @@ def build_neighbours(e, margin, new, old):
     nx = max(int((x1 - x0) / cell) + 1, 1)
     ny = max(int((y1 - y0) / cell) + 1, 1)
     start, order = cell_list(x, y, active, x0, y0, cell, nx, ny)
+    # what the search reads of each candidate, in the cells' order: contiguous loads, not gathers
+    px, py, pr, pwall, pline = _in_cell_order(x, y, radius, wall, row, order)
     most = np.zeros(_THREAD_BLOCKS, np.int64)
     size = (n + _THREAD_BLOCKS - 1) // _THREAD_BLOCKS
     own = newton_block_size(n)
@@ -176,55 +178,86 @@ def build_neighbours(e, margin, new, old):
             nbn[i] = 0
             if not active[i] or wall[i]:
                 nb[i, :] = -1
+                xs[i, :] = 0.0
+                flags[i, :] = 0
                 continue
-            cx = min(max(int((x[i] - x0) / cell), 0), nx - 1)
-            cy = min(max(int((y[i] - y0) / cell), 0), ny - 1)
+            xi, yi, ri = x[i], y[i], radius[i]
+            cx = min(max(int((xi - x0) / cell), 0), nx - 1)
+            cy = min(max(int((yi - y0) / cell), 0), ny - 1)
             first = (i // own) * own  # the first element of i's Newton block
             count = 0
+            m = old_nbn[i]
+            hint = 0
             for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    c = gy * nx + gx
-                    for k in range(start[c], start[c + 1]):
-                        j = order[k]
-                        dx = x[j] - x[i]
-                        dy = y[j] - y[i]
-                        reach = radius[i] + radius[j] + margin
-                        line = wall[j] and row[j] != 0
-                        if line:
-                            reach += radius[j]
-                        visc = any_viscous and (viscous[i] or viscous[j])  # no load of viscous[j] in other models
-                        if visc:
-                            reach += (VISCOUS_REACH - 1.0) * (radius[i] + radius[j])
-                        # near, and neither itself nor a pair that j's row holds (tested on the near
-                        # ones only: whether j < i follows no pattern a branch predictor can learn)
-                        if dx * dx + dy * dy < reach * reach and j != i and not (first <= j < i and not wall[j]):
-                            if count < K:
-                                nb[i, count] = j
-                                xs[i, count] = 0.0
-                                flags[i, count] = 0
-                                found = False
-                                for s in range(old_nbn[i]):
-                                    if old_nb[i, s] == j:
-                                        xs[i, count] = old_xs[i, s]
-                                        flags[i, count] = old_flags[i, s]
-                                        found = True
+                # the three cells of a row of cells are consecutive in the cells' order
+                for k in range(start[gy * nx + max(cx - 1, 0)], start[gy * nx + min(cx + 2, nx)]):
+                    j = order[k]
+                    dx = px[k] - xi
+                    dy = py[k] - yi
+                    rj = pr[k]
+                    reach = ri + rj + margin
+                    line = pline[k]
+                    if line:
+                        reach += rj
+                    visc = any_viscous and (viscous[i] or viscous[j])  # no load of viscous[j] in other models
+                    if visc:
+                        reach += (VISCOUS_REACH - 1.0) * (ri + rj)
+                    # near, and neither itself nor a pair that j's row holds: one branch, on the test as a
+                    # whole (its parts follow no pattern a branch predictor can learn)
+                    if (dx * dx + dy * dy < reach * reach) & (j != i) & ~((first <= j) & (j < i) & ~pwall[k]):
+                        if count < K:
+                            nb[i, count] = j
+                            xs[i, count] = 0.0
+                            flags[i, count] = 0
+                            found = False
+                            # the old row, from the slot after the last pair found in it: the rows
+                            # mostly keep their order, so the pair is most often the first one looked at
+                            s = hint
+                            for _ in range(m):
+                                if s >= m:
+                                    s = 0
+                                if old_nb[i, s] == j:
+                                    xs[i, count] = old_xs[i, s]
+                                    flags[i, count] = old_flags[i, s]
+                                    found = True
+                                    hint = s + 1
+                                    break
+                                s += 1
+                            if not found:  # held in j's row before (the blocks moved as n changed)
+                                for s in range(old_nbn[j]):
+                                    if old_nb[j, s] == i:
+                                        xs[i, count] = old_xs[j, s]
+                                        flags[i, count] = old_flags[j, s]
                                         break
-                                if not found:  # held in j's row before (the blocks moved as n changed)
-                                    for s in range(old_nbn[j]):
-                                        if old_nb[j, s] == i:
-                                            xs[i, count] = old_xs[j, s]
-                                            flags[i, count] = old_flags[j, s]
-                                            break
-                                if line:
-                                    flags[i, count] |= FLAG_LINE
-                                if visc:
-                                    flags[i, count] |= FLAG_VISCOUS
-                            count += 1
+                            if line:
+                                flags[i, count] |= FLAG_LINE
+                            if visc:
+                                flags[i, count] |= FLAG_VISCOUS
+                        count += 1
             nbn[i] = min(count, K)
             most[b] = max(most[b], count)
-            for s in range(nbn[i], K):
+            for s in range(nbn[i], K):  # the empty slots hold nothing (the list and its spare alike)
                 nb[i, s] = -1
+                xs[i, s] = 0.0
+                flags[i, s] = 0
     return most.max()
+
+
+@njit(cache=True, parallel=True)
+def _in_cell_order(x, y, radius, wall, row, order):
+    """x, y, radius, the wall flag and whether it is an element of a smooth row, of the elements ``order``
+    lists (the cell list's order)."""
+    m = order.shape[0]
+    px, py, pr = np.empty(m), np.empty(m), np.empty(m)
+    pwall, pline = np.empty(m, np.bool_), np.empty(m, np.bool_)
+    for k in prange(m):
+        j = order[k]
+        px[k] = x[j]
+        py[k] = y[j]
+        pr[k] = radius[j]
+        pwall[k] = wall[j]
+        pline[k] = wall[j] and row[j] != 0
+    return px, py, pr, pwall, pline
 
 
 @njit(cache=True, inline="always")
@@ -623,46 +656,69 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
     # run-time values, not literals: numba would compile the kernels once for each literal call
     yes, no, one = nsteps >= 0, nsteps < 0, np.int64(1)
     now, nxt = e, other
-    done, most, flipped = 0, 0, False
+    # the list and the spare swap at each rebuild (the new list is built into the spare, which then is the list):
+    # no copy of the list per rebuild, one at the end when the list is in the spare
+    cur, spr = c, spare
+    done, most, flipped, swapped = 0, 0, False, False
     if nsteps > 0 and not start_mid_step:
         moved = kick_drift(now, walls, motion, one, yes)  # the first step's opening kick and drift
         if moved > limit:
-            most = rebuild_list(now, c, spare, margin)
+            most = _build_into(now, spr, cur, margin)
+            if most <= K:
+                cur, spr, swapped = spr, cur, not swapped
     while most <= K and done < nsteps:
         last = done == nsteps - 1
         if last and stress_at_end:
             # the last step's forces with the stress and its closing half kick, in place: the general kernel,
             # compiled once for every material (the same arithmetic as the one pass)
-            contact_forces(now, c, material, walls, motion[3], yes)
+            contact_forces(now, cur, material, walls, motion[3], yes)
             kick_drift(now, walls, motion, one, no)
             done += 1
             break
-        moved = forces_kick_drift(now, nxt, c, material, walls, motion, one if last else 2 * one, no if last else yes,
-                                  plain)
+        moved = forces_kick_drift(now, nxt, cur, material, walls, motion, one if last else 2 * one,
+                                  no if last else yes, plain)
         now, nxt = nxt, now
         flipped = not flipped
         done += 1
         if not last and moved > limit:
-            most = rebuild_list(now, c, spare, margin)
+            most = _build_into(now, spr, cur, margin)
+            if most <= K:
+                cur, spr, swapped = spr, cur, not swapped
     if flipped:  # the result is in the other half of the buffer
         e.x[:] = now.x
         e.y[:] = now.y
         e.vx[:] = now.vx
         e.vy[:] = now.vy
+    if swapped:  # the list is in the spare
+        _copy_list(cur, c)
     return (done, most) if most > K else (nsteps, 0)
+
+
+@njit(cache=True)
+def _build_into(e, new, old, margin):
+    """The Verlet list rebuilt into ``new`` at the positions of ``e``, the history carried over from
+    ``old``, and the positions of the build kept (x_ref, y_ref) unless it overflowed K; returns the
+    largest neighbour count (> K: overflowed, ``new`` not a list)."""
+    most = build_neighbours(e, margin, new, old)
+    if most <= new.nb.shape[1]:
+        e.x_ref[:] = e.x
+        e.y_ref[:] = e.y
+    return most
+
+
+@njit(cache=True)
+def _copy_list(src, dst):
+    dst.nb[:] = src.nb
+    dst.nbn[:] = src.nbn
+    dst.xs[:] = src.xs
+    dst.flags[:] = src.flags
 
 
 @njit(cache=True)
 def rebuild_list(e, c, spare, margin):
     """The Verlet list rebuilt at the positions of ``e`` (copied into ``c`` unless it overflowed K);
     returns the largest neighbour count (> K: overflowed, ``c`` unchanged)."""
-    most = build_neighbours(e, margin, spare, c)
-    if most > c.nb.shape[1]:
-        return most
-    c.nb[:] = spare.nb
-    c.nbn[:] = spare.nbn
-    c.xs[:] = spare.xs
-    c.flags[:] = spare.flags
-    e.x_ref[:] = e.x
-    e.y_ref[:] = e.y
+    most = _build_into(e, spare, c, margin)
+    if most <= c.nb.shape[1]:
+        _copy_list(spare, c)
     return most

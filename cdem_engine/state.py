@@ -67,7 +67,8 @@ KERNEL_ELEMENTS = tuple(name for name in ELEMENT_FIELDS if name not in ("weak", 
 MOTION_FIELDS = ("x", "y", "vx", "vy")  # double-buffered in a step (State.other_elements)
 #: per-contact fields, each element's slots of neighbours: the Verlet list (-1 pads), its length,
 #: the tangential spring displacement (m) and the contact flags. The list is rebuilt into a spare
-#: set of the same arrays (attribute names with a ``2``) and copied back.
+#: set of the same arrays (attribute names with a ``2``); inside a run of steps the two swap at each rebuild,
+#: and the list is copied back at its end when it is in the spare.
 CONTACT_FIELDS: dict[str, tuple[type, object, bool]] = {  # dtype, fill, one slot per neighbour (n, K)
     "nb": (np.int32, -1, True),
     "nbn": (np.int32, 0, False),

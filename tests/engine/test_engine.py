@@ -278,7 +278,9 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
             built += 1
         kernels.contact_forces(e, c, sim.material, walls, d.dt_s, stress and k == 6)
         kernels.kick_drift(e, walls, motion, 1, False)
-    assert (built >= 2) if rebuilds else (built == 0)
+    # run_steps builds each new list into the spare and swaps the two: an odd count of rebuilds (3 here)
+    # leaves the list in the spare, and it must come back into the caller's arrays
+    assert (built >= 2 and built % 2 == 1) if rebuilds else (built == 0)
     assert not stress or np.abs(s.sxx).max() > 0.0
     for name in ("x", "y", "vx", "vy", "fx", "fy", "xs", "flags", "nb", "nbn", "x_ref") + ("sxx", "syy", "sxy") * stress:
         assert getattr(copy, name).tobytes() == getattr(s, name).tobytes(), name
