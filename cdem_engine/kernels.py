@@ -187,7 +187,6 @@ def build_neighbours(e, margin, new, old):
             first = (i // own) * own  # the first element of i's Newton block
             count = 0
             m = old_nbn[i]
-            hint = 0
             for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 # the three cells of a row of cells are consecutive in the cells' order
                 for k in range(start[gy * nx + max(cx - 1, 0)], start[gy * nx + min(cx + 2, nx)]):
@@ -207,36 +206,48 @@ def build_neighbours(e, margin, new, old):
                     if (dx * dx + dy * dy < reach * reach) & (j != i) & ~((first <= j) & (j < i) & ~pwall[k]):
                         if count < K:
                             nb[i, count] = j
-                            xs[i, count] = 0.0
-                            flags[i, count] = 0
-                            found = False
-                            # the old row, from the slot after the last pair found in it: the rows
-                            # mostly keep their order, so the pair is most often the first one looked at
-                            s = hint
-                            for _ in range(m):
-                                if s >= m:
-                                    s = 0
-                                if old_nb[i, s] == j:
-                                    xs[i, count] = old_xs[i, s]
-                                    flags[i, count] = old_flags[i, s]
-                                    found = True
-                                    hint = s + 1
-                                    break
-                                s += 1
-                            if not found:  # held in j's row before (the blocks moved as n changed)
-                                for s in range(old_nbn[j]):
-                                    if old_nb[j, s] == i:
-                                        xs[i, count] = old_xs[j, s]
-                                        flags[i, count] = old_flags[j, s]
-                                        break
-                            if line:
-                                flags[i, count] |= FLAG_LINE
-                            if visc:
-                                flags[i, count] |= FLAG_VISCOUS
+                            flags[i, count] = (FLAG_LINE if line else 0) | (FLAG_VISCOUS if visc else 0)
                         count += 1
-            nbn[i] = min(count, K)
+            listed = min(count, K)
+            nbn[i] = listed
             most[b] = max(most[b], count)
-            for s in range(nbn[i], K):  # the empty slots hold nothing (the list and its spare alike)
+            # the row in the order of its partners' rows: the forces' sums then take the touching pairs in an
+            # order that does not depend on when the list was built, nor on the margin or the cells
+            for s in range(1, listed):
+                j = nb[i, s]
+                fl = flags[i, s]
+                t = s
+                while t > 0 and nb[i, t - 1] > j:
+                    nb[i, t] = nb[i, t - 1]
+                    flags[i, t] = flags[i, t - 1]
+                    t -= 1
+                nb[i, t] = j
+                flags[i, t] = fl
+            # each pair's history from the old list: in i's row, from the slot after the last pair found
+            # there (rows in the same order: most often the first one looked at), else in j's row
+            hint = 0
+            for s in range(listed):
+                j = nb[i, s]
+                xs[i, s] = 0.0
+                found = False
+                t = hint
+                for _ in range(m):
+                    if t >= m:
+                        t = 0
+                    if old_nb[i, t] == j:
+                        xs[i, s] = old_xs[i, t]
+                        flags[i, s] |= old_flags[i, t]
+                        found = True
+                        hint = t + 1
+                        break
+                    t += 1
+                if not found:  # held in j's row before (the blocks moved as n changed)
+                    for t in range(old_nbn[j]):
+                        if old_nb[j, t] == i:
+                            xs[i, s] = old_xs[j, t]
+                            flags[i, s] |= old_flags[j, t]
+                            break
+            for s in range(listed, K):  # the empty slots hold nothing (the list and its spare alike)
                 nb[i, s] = -1
                 xs[i, s] = 0.0
                 flags[i, s] = 0
@@ -515,28 +526,50 @@ def kick_drift(e, walls, motion, kicks, drift):
     instead of two, the same arithmetic. Walls take their group's velocity (``walls.vx, walls.vy``), plus,
     for a group turning at ``walls.spin``, the velocity that turns them by ``spin × dt`` about its hinge
     in the step (a chord of the circle: distances from the hinge are kept).
-    Returns the largest squared displacement since (x_ref, y_ref), for the Verlet-skin rebuild test.
+    Returns :func:`closing` of the displacements since (x_ref, y_ref), for the Verlet-skin rebuild test.
     """
     n = e.x.shape[0]
     size = (n + _THREAD_BLOCKS - 1) // _THREAD_BLOCKS
-    most = np.zeros(_THREAD_BLOCKS)
+    most = np.zeros((_THREAD_BLOCKS, 2))
     for b in prange(_THREAD_BLOCKS):
-        most[b] = _kick_range(e, e, walls, motion, kicks, drift, b * size, min((b + 1) * size, n))
-    return most.max()
+        _kick_range(e, e, walls, motion, kicks, drift, b * size, min((b + 1) * size, n), most[b])
+    return closing(most)
 
 
 @njit(cache=True)
-def _kick_range(e, out, walls, motion, kicks, drift, start, stop):
+def closing(most):
+    """The most any pair's distance can have shrunk since the list's build: the sum of the two largest
+    displacements since (x_ref, y_ref), from ``most``, the two largest squared displacements of each part
+    of the elements (one part per row). A pair that was not listed was at least the margin beyond reach;
+    it can reach only once this exceeds the margin (each of two elements moved by its displacement at
+    most), so :func:`run_steps` rebuilds the list then. (The test of the largest displacement against half
+    the margin rebuilds it up to twice as often, when one element moves much faster than the rest.)"""
+    a = 0.0
+    b = 0.0
+    for k in range(most.shape[0]):
+        for v in (most[k, 0], most[k, 1]):
+            if v > b:
+                if v > a:
+                    b = a
+                    a = v
+                else:
+                    b = v
+    return np.sqrt(a) + np.sqrt(b)
+
+
+@njit(cache=True)
+def _kick_range(e, out, walls, motion, kicks, drift, start, stop, most):
     """:func:`kick_drift` of the rows ``start`` to ``stop``, the new velocities and positions written into
-    ``out`` (``e`` itself, or the other half of a double buffer: an absent element's are copied);
-    returns the largest squared displacement since (x_ref, y_ref) among them."""
+    ``out`` (``e`` itself, or the other half of a double buffer: an absent element's are copied); the two
+    largest squared displacements since (x_ref, y_ref) among them go into ``most`` (0 without the drift)."""
     damping, gx, gy, dt = motion
     group_vx, group_vy, spin, hinge_x, hinge_y = walls.vx, walls.vy, walls.spin, walls.hinge_x, walls.hinge_y
     x, y, vx, vy, fx, fy, fx_ext, fy_ext = e.x, e.y, e.vx, e.vy, e.fx, e.fy, e.fx_ext, e.fy_ext
     inv_mass, wall, active, group, x_ref, y_ref = e.inv_mass, e.wall, e.active, e.group, e.x_ref, e.y_ref
     viscous = e.viscous
     x2, y2, vx2, vy2 = out.x, out.y, out.vx, out.vy
-    most = 0.0
+    a = 0.0  # the largest squared displacement, and the second
+    b = 0.0
     # unsigned bounds: array accesses with i need no negative-index fix-up
     for i in range(np.uint64(start), np.uint64(stop)):
         if not active[i]:
@@ -578,11 +611,18 @@ def _kick_range(e, out, walls, motion, kicks, drift, start, stop):
             y2[i] = yi
             ddx = xi - x_ref[i]
             ddy = yi - y_ref[i]
-            most = max(most, ddx * ddx + ddy * ddy)
+            dd = ddx * ddx + ddy * ddy
+            if dd > b:
+                if dd > a:
+                    b = a
+                    a = dd
+                else:
+                    b = dd
         else:
             x2[i] = x[i]
             y2[i] = y[i]
-    return most
+    most[0] = a
+    most[1] = b
 
 
 @njit(cache=True, parallel=True)
@@ -593,16 +633,16 @@ def forces_kick_drift(e, out, c, material, walls, motion, kicks, drift, plain):
     two kernels one after the other; one pass over the elements and one parallel region instead of two.
     No stress (:func:`run_steps` computes the last step's with :func:`contact_forces`). ``plain``
     (:func:`plain_material`'s code) is a literal: compiled for each value.
-    Returns the largest squared displacement since (x_ref, y_ref)."""
+    Returns :func:`closing` of the displacements since (x_ref, y_ref)."""
     literally(plain)
     n = e.x.shape[0]
     size = newton_block_size(n)
     blocks = (n + size - 1) // size
-    most = np.zeros(blocks)
+    most = np.zeros((blocks, 2))
     for b in prange(blocks):
         _block_forces(e, c, material, walls, motion[3], False, b, size, plain)
-        most[b] = _kick_range(e, out, walls, motion, kicks, drift, b * size, min((b + 1) * size, n))
-    return most.max()
+        _kick_range(e, out, walls, motion, kicks, drift, b * size, min((b + 1) * size, n), most[b])
+    return closing(most)
 
 
 @njit(cache=True)
@@ -652,7 +692,6 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
     """:func:`run_steps` with ``plain`` (:func:`plain_material`'s code) a literal."""
     literally(plain)
     K = c.nb.shape[1]
-    limit = (0.5 * margin) ** 2
     # run-time values, not literals: numba would compile the kernels once for each literal call
     yes, no, one = nsteps >= 0, nsteps < 0, np.int64(1)
     now, nxt = e, other
@@ -662,7 +701,7 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
     done, most, flipped, swapped = 0, 0, False, False
     if nsteps > 0 and not start_mid_step:
         moved = kick_drift(now, walls, motion, one, yes)  # the first step's opening kick and drift
-        if moved > limit:
+        if moved > margin:
             most = _build_into(now, spr, cur, margin)
             if most <= K:
                 cur, spr, swapped = spr, cur, not swapped
@@ -680,7 +719,7 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
         now, nxt = nxt, now
         flipped = not flipped
         done += 1
-        if not last and moved > limit:
+        if not last and moved > margin:
             most = _build_into(now, spr, cur, margin)
             if most <= K:
                 cur, spr, swapped = spr, cur, not swapped

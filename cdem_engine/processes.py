@@ -296,14 +296,19 @@ class DeltaSedimentation(Sedimentation):
         surf_x, surf_y = self._surface(state)
         shore = self.shoreline_x(surf_x, surf_y, sea)
         supply = self.params.delta_supply
-        # room for the supply: the water column seaward of the shore, up to twice the supply's area
+        # room for the supply: the water column seaward of the shore, up to twice the supply's area; where the
+        # packing found less than the supply clear of the elements already there (a front still falling
+        # through the water), twice that room, and so on to the model's end
         grid = np.linspace(shore, float(surf_x[-1]), 400)
         depth = np.clip(sea - np.interp(grid, surf_x, surf_y), 0.0, None)
         room = np.concatenate([[0.0], np.cumsum(0.5 * (depth[1:] + depth[:-1]) * np.diff(grid))])
-        reach = float(np.interp(2.0 * supply / 0.8, room, grid)) if room[-1] > 0 else shore
         x0 = shore - 2 * d.max_radius_m
         rng = np.random.default_rng([self.params.seed, 1 + self.events])
-        nx, ny, nr = packed_fill(state, d.radii_m, x0, reach + 2 * d.max_radius_m, sea, surf_x, surf_y, rng)
+        for times in (2.0, 4.0, 8.0, 16.0):
+            reach = float(np.interp(times * supply / 0.8, room, grid)) if room[-1] > 0 else shore
+            nx, ny, nr = packed_fill(state, d.radii_m, x0, reach + 2 * d.max_radius_m, sea, surf_x, surf_y, rng)
+            if np.sum(np.pi * nr ** 2) >= supply or reach >= grid[-1]:
+                break
         if nx.size:  # the nearest to the shoreline at sea level first, up to the supply: they fall from there
             near = np.argsort(np.hypot(nx - shore, sea - ny), kind="stable")
             area = np.cumsum(np.pi * nr[near] ** 2)

@@ -240,7 +240,7 @@ def test_resume_equals_uninterrupted(normal_fault_run, tmp_path):
 def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebuilds, material, stress):
     # run_steps makes each step one pass (a Newton block's forces, then its kicks and drift into the
     # other half of a double buffer): the result must be that of the plain sequence kick+drift,
-    # rebuild when an element moved half the skin, forces, half kick, bit for bit; an absent element
+    # rebuild when two elements can have closed by the skin, forces, half kick, bit for bit; an absent element
     # stays where it was through the double buffer (7 steps: the result comes back from its other half).
     # run_steps compiles the law of a plain material alone (kernels.plain_material), contact_forces the
     # general one: the same arithmetic, so the same bits. With the stress, the last step's
@@ -257,8 +257,8 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
     sim._forces_now()
     d = sim.derived
     margin = sim.state.margin
-    if rebuilds:  # one element fast enough to move more than half the skin in a step: rebuilds inside the steps
-        sim.state.vx[np.flatnonzero(free)[7]] = 2.0 * margin / d.dt_s
+    if rebuilds:  # one element fast enough to move more than the skin in a step: rebuilds inside the steps
+        sim.state.vx[np.flatnonzero(free)[7]] = 5.0 * margin / d.dt_s
     else:
         margin = 100.0 * margin  # a skin wide enough that no rebuild falls inside the steps
     gvx, gvy = sim.group_velocities(rest=True)
@@ -273,12 +273,12 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
     e, c = s.elements(), s.contacts()
     built = 0
     for k in range(7):
-        if kernels.kick_drift(e, walls, motion, 1, True) > (0.5 * margin) ** 2:
+        if kernels.kick_drift(e, walls, motion, 1, True) > margin:
             assert kernels.rebuild_list(e, c, s.spare(), margin) <= s.K
             built += 1
         kernels.contact_forces(e, c, sim.material, walls, d.dt_s, stress and k == 6)
         kernels.kick_drift(e, walls, motion, 1, False)
-    # run_steps builds each new list into the spare and swaps the two: an odd count of rebuilds (3 here)
+    # run_steps builds each new list into the spare and swaps the two: an odd count of rebuilds (5 here)
     # leaves the list in the spare, and it must come back into the caller's arrays
     assert (built >= 2 and built % 2 == 1) if rebuilds else (built == 0)
     assert not stress or np.abs(s.sxx).max() > 0.0
@@ -286,6 +286,39 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
         assert getattr(copy, name).tobytes() == getattr(s, name).tobytes(), name
     assert np.abs(s.x - x0).max() > 0.0 and np.abs(s.fx).max() > 0.0  # the elements moved and touch
     assert np.array_equal(copy.x[gone], x0[gone]) and np.array_equal(copy.y[gone], y0[gone])
+
+
+def test_a_run_does_not_depend_on_the_verlet_skin(tmp_path):
+    """The list's rows are in the order of their partners' rows, and a listed pair out of reach adds nothing:
+    the forces' sums take the touching pairs in the same order whenever the list was built and however wide
+    its margin, so runs with three skins (rebuilt at different steps, listing different pairs) are the same
+    to the bit."""
+    sim = Simulation(tiny(), tmp_path / "skin")
+    sim.initialise()
+    rng = np.random.default_rng(3)
+    free = ~sim.state.wall
+    sim.state.vx[free] = rng.normal(0, 2.0, free.sum())
+    sim.state.vy[free] = rng.normal(0, 2.0, free.sum())
+    sim._forces_now()
+    d = sim.derived
+    walls = sim.walls(*sim.group_velocities(rest=True))
+    motion = (0.0, 0.0, -sim.params.gravity, d.dt_s)  # no damping: the elements keep moving
+    runs = []
+    for times in (1.0, 2.0, 3.0):
+        s = copy_module.deepcopy(sim.state)
+        margin = times * s.margin
+        assert kernels.rebuild_list(s.elements(), s.contacts(), s.spare(), margin) <= s.K
+        listed, built_at = int(s.nbn.sum()), s.x_ref.copy()
+        done, most = kernels.run_steps(400, False, s.elements(), s.other_elements(), s.contacts(), s.spare(),
+                                       sim.material, walls, motion, margin, True)
+        assert (done, most) == (400, 0)
+        assert not np.array_equal(s.x_ref, built_at)  # the list was rebuilt in the steps
+        runs.append((s, listed))
+    (a, listed_a), *others = runs
+    for b, listed_b in others:
+        assert listed_b > listed_a and not np.array_equal(b.x_ref, a.x_ref)  # other pairs, other rebuilds
+        for name in ("x", "y", "vx", "vy", "fx", "fy", "sxx", "syy", "sxy"):
+            assert getattr(b, name).tobytes() == getattr(a, name).tobytes(), name
 
 
 def test_only_a_plain_material_has_the_plain_law_compiled_alone():
