@@ -191,7 +191,7 @@ def main(argv=None) -> int:
         e, other, c, spare = s.elements(), s.other_elements(), s.contacts(), s.spare()
         two, yes = np.int64(2), True
         one_pass = _one_pass(kernels.plain_material(sim.material))
-        limit = (0.5 * s.margin) ** 2
+        limit = s.margin  # kick_drift returns how far a pair can have closed (kernels.closing)
         t_kicks = t_forces = t_pass = t_build = t_run = 0.0
         rebuilds = 0
         chunk = 100 if steps >= 200 else 2

@@ -131,7 +131,7 @@ def time_ours(disks: np.ndarray, steps: int, width: float) -> float:
             state.margin, False)
     kernels.run_steps(10, False, *args)  # compile / warm
     t = time.perf_counter()
-    done, over = kernels.run_steps(steps, False, *args)
+    done, over, _ = kernels.run_steps(steps, False, *args)
     elapsed = time.perf_counter() - t
     assert over == 0 and done == steps
     return elapsed

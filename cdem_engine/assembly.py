@@ -36,7 +36,7 @@ from cdem_post.errors import CdemInputError
 from cdem_post.shared.model import PREGROWTH_LAYERS, weak_layers
 
 #: bump when the packing procedure changes, so cached assemblies of an older procedure are not reused
-PACKING_VERSION = 3
+PACKING_VERSION = 4
 #: the packing's geometric pre-arrangement (iterations) and its settling: damping (a fraction of Eq. 5's;
 #: less damping, so the pile consolidates in fewer steps; docs/VALIDATION.md has the measurements),
 #: at most this many steps (it stops sooner once at rest) and the neighbour list's skin
@@ -172,15 +172,15 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
     rest = 1e-4 * rw if rest_speed is None else rest_speed
     done, mid = 0, False
     while done < max_steps:
-        k, most = kernels.run_steps(chunk - (done % chunk), mid, state.elements(), state.other_elements(),
-                                    state.contacts(), state.spare(), frictionless, walls, motion, state.margin, False)
+        k, most, _ = kernels.run_steps(chunk - (done % chunk), mid, state.elements(), state.other_elements(),
+                                       state.contacts(), state.spare(), frictionless, walls, motion, state.margin, False)
         done += k
         if bar is not None:
             bar.update(k)
         mid = bool(most)
-        if mid:  # a rebuild overflowed: wider lists, then finish the step
+        if mid:  # a rebuild overflowed: wider lists (the rows kept in place), then finish the step
             state.grow(int(most) + 4)
-            state.rebuild()
+            state.rebuild(renumber=False)
         elif done % chunk == 0:  # at rest? (the free elements by mask: the rows are renumbered)
             free = ~state.wall
             if np.max(np.hypot(state.vx[free], state.vy[free])) < rest:

@@ -658,7 +658,8 @@ def plain_material(material) -> int:
 
 
 def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end):
-    """Advance ``nsteps`` velocity-Verlet steps; returns (steps completed, largest neighbour count).
+    """Advance ``nsteps`` velocity-Verlet steps; returns (steps completed, largest neighbour count, rebuilds of
+    the list made).
 
     ``e`` the elements, ``other`` the same records with the other half of the double buffer of x, y,
     vx, vy (:meth:`cdem_engine.state.State.other_elements`); the result is in ``e`` when it returns.
@@ -698,13 +699,13 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
     # the list and the spare swap at each rebuild (the new list is built into the spare, which then is the list):
     # no copy of the list per rebuild, one at the end when the list is in the spare
     cur, spr = c, spare
-    done, most, flipped, swapped = 0, 0, False, False
+    done, most, flipped, swapped, builds = 0, 0, False, False, 0
     if nsteps > 0 and not start_mid_step:
         moved = kick_drift(now, walls, motion, one, yes)  # the first step's opening kick and drift
         if moved > margin:
             most = _build_into(now, spr, cur, margin)
             if most <= K:
-                cur, spr, swapped = spr, cur, not swapped
+                cur, spr, swapped, builds = spr, cur, not swapped, builds + 1
     while most <= K and done < nsteps:
         last = done == nsteps - 1
         if last and stress_at_end:
@@ -722,7 +723,7 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
         if not last and moved > margin:
             most = _build_into(now, spr, cur, margin)
             if most <= K:
-                cur, spr, swapped = spr, cur, not swapped
+                cur, spr, swapped, builds = spr, cur, not swapped, builds + 1
     if flipped:  # the result is in the other half of the buffer
         e.x[:] = now.x
         e.y[:] = now.y
@@ -730,7 +731,7 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
         e.vy[:] = now.vy
     if swapped:  # the list is in the spare
         _copy_list(cur, c)
-    return (done, most) if most > K else (nsteps, 0)
+    return (done, most, builds) if most > K else (nsteps, 0, builds)
 
 
 @njit(cache=True)

@@ -4,7 +4,7 @@ One step (velocity Verlet, :func:`cdem_engine.kernels.run_steps`)::
 
     v += (F/m + g) dt/2, damped implicitly by ν      (half kick; walls take their group velocity)
     x += v dt                                          (drift)
-    if some element moved more than skin/2 since the last neighbour build: rebuild the Verlet list
+    if two elements can have closed by the skin since the last neighbour build: rebuild the Verlet list
     F = contact forces (+ external forces)           (per element; a pair inside a Newton block once)
     v += (F/m + g) dt/2, damped                       (half kick; one pass with the next step's first)
 
@@ -58,6 +58,12 @@ from cdem_post.errors import CdemInputError
 from cdem_post.shared import runfolder
 
 K_START = 16
+#: the Verlet skin per smallest radius (at least 1.05 x the reach of a bond or a tensile cohesion). The rows of
+#: the list are in the order of their partners' rows (kernels.build_neighbours), so a run's result does not
+#: depend on the skin: it is chosen for speed alone. Wider skins list a few more pairs and rebuild the list
+#: less often; 0.6 rebuilt the set-up's rebound at 135,588 elements a third as often as 0.2 for 6 % more
+#: slots (docs/benchmarks.md)
+SKIN_PER_RADIUS = 0.6
 STOP_CHECK = 2000  # at most this many steps between looks for a stop request
 RENUMBER_STEPS = 5 * STOP_CHECK  # steps between renumberings of the rows in Morton order (state.py)
 
@@ -212,7 +218,7 @@ class Simulation:
             # the largest contact's cohesion: with cohesion_size = contact, C0 × 2 r_max / (2 R_ref)
             largest = 2 * d.max_radius_m * d.cohesion_per_size_per_m if d.cohesion_per_size_per_m else 1.0
             reach = p.cohesion * largest / d.kn_n_per_m
-        self.state = State(columns, K_START, margin=max(0.2 * d.radii_m[0], 1.05 * reach), renumber=self.renumber)
+        self.state = State(columns, K_START, margin=max(SKIN_PER_RADIUS * d.radii_m[0], 1.05 * reach), renumber=self.renumber)
         self.state.rebuild()
         self.step = 0
         self.number = 0
@@ -425,12 +431,13 @@ class Simulation:
         motion = (d.damping_ns_per_m, 0.0, -self.params.gravity, d.dt_s)
         done, mid = 0, False
         while done < nsteps:
-            k, most = kernels.run_steps(nsteps - done, mid, s.elements(), s.other_elements(), s.contacts(), s.spare(),
-                                        self.material, walls, motion, s.margin, stress_at_end)
+            k, most, builds = kernels.run_steps(nsteps - done, mid, s.elements(), s.other_elements(), s.contacts(),
+                                                s.spare(), self.material, walls, motion, s.margin, stress_at_end)
             done += k
-            if most:  # a rebuild overflowed K inside the step `done`: grow, rebuild, finish that step
+            s.builds += builds
+            if most:  # a rebuild overflowed K inside the step `done`: grow, rebuild (rows kept in place), finish that step
                 s.grow(int(most) + 4)
-                s.rebuild()
+                s.rebuild(renumber=False)
                 mid = True
             else:
                 mid = False

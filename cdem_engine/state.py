@@ -108,6 +108,7 @@ class State:
         self.K = K
         self._allocate_contacts(n, K)
         self._other = None
+        self.builds = 0  # rebuilds of the list inside the steps (kernels.run_steps), counted by the run
 
     @property
     def n(self) -> int:
@@ -144,22 +145,23 @@ class State:
         """The arrays a rebuild writes the new list into."""
         return Contacts(*(getattr(self, name + "2") for name in CONTACT_FIELDS))
 
-    def rebuild(self) -> None:
-        """Renumber the rows (when renumbering) and rebuild the Verlet list now (pairs within the margin
-        of touching), widening the slots when needed; every pair's history is carried over."""
+    def rebuild(self, renumber: bool = True) -> None:
+        """Renumber the rows (when renumbering, unless ``renumber`` is false) and rebuild the Verlet list now
+        (pairs within the margin of touching), widening the slots when needed; every pair's history is
+        carried over."""
         from cdem_engine.kernels import rebuild_list
 
-        if self.renumbering:
+        if self.renumbering and renumber:
             self.renumber()
         while (most := rebuild_list(self.elements(), self.contacts(), self.spare(), self.margin)) > self.K:
             self.grow(int(most) + 4)
 
     def renumber(self) -> None:
-        """Put the rows in Morton order of cells of the neighbour search's size (present elements
-        first, then the absent ones); the contact list is renumbered with them (the next build
-        carries its history over). No change when the rows are in that order already."""
+        """Put the rows in Morton order of cells of the largest diameter (present elements first, then the
+        absent ones; not of the skin, which does not change a result); the contact list is renumbered with
+        them (the next build carries its history over). No change when the rows are in that order already."""
         present = self.active & (self.radius > 0)
-        cell = 2.0 * float(self.radius[present].max(initial=0.0)) + self.margin
+        cell = 2.0 * float(self.radius[present].max(initial=0.0))
         x = np.where(present, self.x, np.nan)
         order = morton_order(x, self.y, cell if cell > 0 else 1.0)
         if np.array_equal(order, np.arange(self.n)):

@@ -266,7 +266,7 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
     motion = (d.damping_ns_per_m, 0.0, -sim.params.gravity, d.dt_s)
     copy = copy_module.deepcopy(sim.state)
     x0, y0 = sim.state.x.copy(), sim.state.y.copy()
-    done, most = kernels.run_steps(7, False, copy.elements(), copy.other_elements(), copy.contacts(), copy.spare(),
+    done, most, _ = kernels.run_steps(7, False, copy.elements(), copy.other_elements(), copy.contacts(), copy.spare(),
                                    sim.material, walls, motion, margin, stress)
     assert (done, most) == (7, 0)
     s = sim.state
@@ -309,7 +309,7 @@ def test_a_run_does_not_depend_on_the_verlet_skin(tmp_path):
         margin = times * s.margin
         assert kernels.rebuild_list(s.elements(), s.contacts(), s.spare(), margin) <= s.K
         listed, built_at = int(s.nbn.sum()), s.x_ref.copy()
-        done, most = kernels.run_steps(400, False, s.elements(), s.other_elements(), s.contacts(), s.spare(),
+        done, most, _ = kernels.run_steps(400, False, s.elements(), s.other_elements(), s.contacts(), s.spare(),
                                        sim.material, walls, motion, margin, True)
         assert (done, most) == (400, 0)
         assert not np.array_equal(s.x_ref, built_at)  # the list was rebuilt in the steps
@@ -319,6 +319,18 @@ def test_a_run_does_not_depend_on_the_verlet_skin(tmp_path):
         assert listed_b > listed_a and not np.array_equal(b.x_ref, a.x_ref)  # other pairs, other rebuilds
         for name in ("x", "y", "vx", "vy", "fx", "fy", "sxx", "syy", "sxy"):
             assert getattr(b, name).tobytes() == getattr(a, name).tobytes(), name
+
+
+def test_a_whole_run_writes_the_same_increments_with_any_skin(tmp_path, monkeypatch):
+    """As a user runs it (the stress on, renumbering, a sample shaken loose): the skin is a speed setting only."""
+    folders = []
+    for skin in (0.2, 1.5):
+        monkeypatch.setattr(simulation, "SKIN_PER_RADIUS", skin)
+        sim = Simulation(tiny("calculate_stress=true", "boundary=normal-fault"), tmp_path / f"skin{skin}")
+        sim.run(progress=False)
+        assert sim.state.margin == pytest.approx(skin * sim.derived.radii_m[0])
+        folders.append(tmp_path / f"skin{skin}")
+    assert_same_files(*folders)
 
 
 def test_only_a_plain_material_has_the_plain_law_compiled_alone():
