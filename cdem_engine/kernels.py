@@ -17,7 +17,12 @@ of :mod:`cdem_engine.state` (``e`` the elements, ``c`` the contacts; their field
   atomics). A pair across two blocks, and a free element's pair with a wall, is listed in the
   free elements' rows, from both sides when both are free: each side writes only its own forces.
   Walls list nothing. ``listed_twice`` finds a list that breaks this rule (one made before it:
-  the force kernel would count such a pair twice).
+  the force kernel would count such a pair twice). Each row is in the order of its partners' rows,
+  and a listed pair out of reach adds nothing, so an element's forces are summed over its touching
+  pairs in one order whenever the list was built and however wide its skin: the skin and the
+  moments of the rebuilds change no result (``tests/engine/test_engine.py`` runs three skins to the
+  same bits). The list is rebuilt when the two largest displacements since its build together pass
+  the skin (:func:`closing`).
 
 Contact laws (BRIEF §3), d the centre distance, R = ri + rj, n the unit vector from i to j:
 

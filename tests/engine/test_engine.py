@@ -307,6 +307,7 @@ def test_a_run_does_not_depend_on_the_verlet_skin(tmp_path):
     for times in (1.0, 2.0, 3.0):
         s = copy_module.deepcopy(sim.state)
         margin = times * s.margin
+        s.grow(16)  # (the set-up fitted the slots to its rows)
         assert kernels.rebuild_list(s.elements(), s.contacts(), s.spare(), margin) <= s.K
         listed, built_at = int(s.nbn.sum()), s.x_ref.copy()
         done, most, _ = kernels.run_steps(400, False, s.elements(), s.other_elements(), s.contacts(), s.spare(),

@@ -112,7 +112,7 @@ def test_renumbering_puts_neighbours_close_and_keeps_identities_and_contacts():
                 wall=np.zeros(n, bool), layer=np.arange(n) % 24 + 1, inv_mass=np.ones(n))
     plain = State(cols, K=8, margin=0.1, renumber=False)
     plain.rebuild()
-    i = np.repeat(np.arange(n)[:, None], 8, axis=1)
+    i = np.repeat(np.arange(n)[:, None], plain.K, axis=1)  # (the slots fitted to the longest row)
     lo, hi = np.minimum(i, plain.nb), np.maximum(i, plain.nb)
     plain.xs[:] = np.where(plain.nb >= 0, lo * 1e-3 + hi * 1e-6, 0.0)  # a history (one per pair) to carry over
     plain.flags[:] = 1
