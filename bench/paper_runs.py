@@ -14,7 +14,10 @@ same machine at the same time. Prints each run's wall time and element-steps per
 
     ftb_wall_s: the fold-and-thrust belt's wall time (s) with this tree
 
-    python bench/paper_runs.py [--against REV] [--only fold-thrust-belt] [--quick]
+    python bench/paper_runs.py [--against REV] [--only fold-thrust-belt] [--keep DIR] [--quick]
+
+``--keep DIR``: the run folders are written under DIR and kept (to measure their structures), not in a
+temporary folder.
 
 ``--quick``: both scenarios shrunk to 3 x 1.5 units at 100 m for 30 s (seconds; the mode
 tests/test_benches.py runs, so that the bench cannot rot): its figures mean nothing.
@@ -71,6 +74,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--against", help="an earlier git revision run side by side (default: none)")
     ap.add_argument("--only", choices=SCENARIOS, action="append", help="this scenario only (repeatable)")
+    ap.add_argument("--keep", metavar="DIR", help="write the run folders under DIR and keep them")
     ap.add_argument("--quick", action="store_true", help="tiny sizes, seconds: the mode tests/test_benches.py "
                     "runs, so that the bench cannot rot")
     args = ap.parse_args(argv)
@@ -86,7 +90,7 @@ def main(argv=None) -> int:
         try:
             for scenario in scenarios:
                 for label, tree in trees:
-                    work = os.path.join(tmp, label.replace(" ", "_"))
+                    work = os.path.join(args.keep or tmp, label.replace(" ", "_"))
                     os.makedirs(work, exist_ok=True)
                     wall, rate = results[label, scenario] = run(tree, scenario, work, overrides)
                     print(f"{LABELS[scenario]} ({scenario}{', quick' if args.quick else ''}), {label}: "
