@@ -431,10 +431,9 @@ class Simulation:
         motion = (d.damping_ns_per_m, 0.0, -self.params.gravity, d.dt_s)
         done, mid = 0, False
         while done < nsteps:
-            k, most, builds = kernels.run_steps(nsteps - done, mid, s.elements(), s.other_elements(), s.contacts(),
-                                                s.spare(), self.material, walls, motion, s.margin, stress_at_end)
+            k, most, _ = kernels.run_steps(nsteps - done, mid, s.elements(), s.other_elements(), s.contacts(),
+                                           s.spare(), self.material, walls, motion, s.margin, stress_at_end)
             done += k
-            s.builds += builds
             if most:  # a rebuild overflowed K inside the step `done`: grow, rebuild (rows kept in place), finish that step
                 s.grow(int(most) + 4)
                 s.rebuild(renumber=False)

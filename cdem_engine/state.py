@@ -112,7 +112,6 @@ class State:
         self.K = K
         self._allocate_contacts(n, K)
         self._other = None
-        self.builds = 0  # rebuilds of the list inside the steps (kernels.run_steps), counted by the run
 
     @property
     def n(self) -> int:
