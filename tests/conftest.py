@@ -65,3 +65,22 @@ def small_run(tmp_path):
     cols = write_run(folder, parameters={"equilibration_increment": 1, "display_interval": 10.0,
                                          "max_radius_m": 125.0})
     return folder, cols
+
+
+#: the test files that take longest, longest first (their tests' seconds on 2 cores with Chromium, as CI runs
+#: them, ``--durations=0`` on 2026-12-25: 140, 122, 121, 116, 47, 36, 28, 21, 17 s of 665 s), started first.
+#: With ``--dist loadfile`` a file runs whole on one worker and xdist hands the files out in order (its own
+#: order: most tests first); when a long one goes out last, the suite ends waiting on it alone.
+LONGEST_FIRST = ("test_serve.py", "test_benches.py", "test_tutorials.py", "test_ensemble.py", "test_sweep.py",
+                 "test_viscous.py", "test_seismic.py", "test_cli_render.py", "test_structure.py")
+
+
+def pytest_configure(config):
+    if hasattr(config.option, "loadscopereorder"):  # xdist's own order (files with the most tests first)
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The files of LONGEST_FIRST first, in its order; the rest after them, in their order."""
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
