@@ -197,7 +197,7 @@ def main(argv=None) -> int:
         chunk = 100 if steps >= 200 else 2
         rounds = max(steps // chunk, 1)
         # each kernel once first (it compiles, or loads from numba's cache)
-        kernels.run_steps(2, False, e, other, c, spare, sim.material, walls, motion, s.margin, False)
+        kernels.run_steps(2, False, e, other, c, spare, sim.material, walls, motion, s.margin, s.slack, False)
         kernels.kick_drift(e, walls, motion, two, yes)
         kernels.contact_forces(e, c, sim.material, walls, d.dt_s, False)
         one_pass(e, other, c, sim.material, walls, motion, two, yes)  # e stays as it was
@@ -207,8 +207,8 @@ def main(argv=None) -> int:
                 t0 = time.perf_counter()
                 moved = kernels.kick_drift(e, walls, motion, two, yes)
                 t1 = time.perf_counter()
-                if moved > limit:
-                    kernels.rebuild_list(e, c, spare, s.margin)
+                if moved > limit - 2.0 * s.slack[0]:
+                    kernels.rebuild_list(e, c, spare, s.margin, s.slack)
                     rebuilds += 1
                 t2 = time.perf_counter()
                 kernels.contact_forces(e, c, sim.material, walls, d.dt_s, False)
@@ -222,10 +222,10 @@ def main(argv=None) -> int:
                 moved = one_pass(now, nxt, c, sim.material, walls, motion, two, yes)
                 t_pass += time.perf_counter() - t0
                 now, nxt = nxt, now
-                if moved > limit:
-                    kernels.rebuild_list(now, c, spare, s.margin)
+                if moved > limit - 2.0 * s.slack[0]:
+                    kernels.rebuild_list(now, c, spare, s.margin, s.slack)
             t0 = time.perf_counter()
-            kernels.run_steps(chunk, False, e, other, c, spare, sim.material, walls, motion, s.margin, False)
+            kernels.run_steps(chunk, False, e, other, c, spare, sim.material, walls, motion, s.margin, s.slack, False)
             t_run += time.perf_counter() - t0
         done = rounds * chunk
         t_kicks, t_forces, t_build, t_pass, t_run = (t / done for t in (t_kicks, t_forces, t_build, t_pass, t_run))

@@ -128,7 +128,7 @@ def time_ours(disks: np.ndarray, steps: int, width: float) -> float:
     frictional = material(kn=kn, ks=2.0 / 7.0 * kn, friction=0.5, breaking_strain=0.01, first_slip=True)
     walls = walls_record(np.array([0.5]), np.array([0.0]))  # one group at rest: friction, cohesion
     args = (state.elements(), state.other_elements(), state.contacts(), state.spare(), frictional, walls, (0.0005, 0.0, -10.0, 1e-4),
-            state.margin, False)
+            state.margin, state.slack, False)
     kernels.run_steps(10, False, *args)  # compile / warm
     t = time.perf_counter()
     done, over, _ = kernels.run_steps(steps, False, *args)

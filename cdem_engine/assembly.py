@@ -173,7 +173,8 @@ def settle_deposit(x, y, r, width_m: float, kn_n_per_m: float, density: float = 
     done, mid = 0, False
     while done < max_steps:
         k, most, _ = kernels.run_steps(chunk - (done % chunk), mid, state.elements(), state.other_elements(),
-                                       state.contacts(), state.spare(), frictionless, walls, motion, state.margin, False)
+                                       state.contacts(), state.spare(), frictionless, walls, motion, state.margin,
+                                       state.slack, False)
         done += k
         if bar is not None:
             bar.update(k)

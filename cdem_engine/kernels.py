@@ -22,7 +22,9 @@ of :mod:`cdem_engine.state` (``e`` the elements, ``c`` the contacts; their field
   pairs in one order whenever the list was built and however wide its skin: the skin and the
   moments of the rebuilds change no result (``tests/engine/test_engine.py`` runs three skins to the
   same bits). The list is rebuilt when the two largest displacements since its build together pass
-  the skin (:func:`closing`).
+  the skin (:func:`closing`), less twice the slack that partial rebuilds leave: where few elements
+  moved, only the rows near them are rebuilt (:func:`_rebuild` says why that is safe), and a run is the
+  same to the bit as one that rebuilds the whole list every time.
 
 Contact laws (BRIEF §3), d the centre distance, R = ri + rj, n the unit vector from i to j:
 
@@ -136,7 +138,7 @@ def listed_twice(nb, nbn, wall) -> bool:
     return bool(np.any(inside & ~wall[np.minimum(j, n - 1)]))
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def build_neighbours(e, margin, new, old):
     """Rebuild the Verlet list into ``new``: pairs with d < ri + rj + margin, in the rows the module
     docstring says.
@@ -145,15 +147,19 @@ def build_neighbours(e, margin, new, old):
     two slots of a pair hold the same values). Returns the largest neighbour count found (> K means
     the arrays were too small: nothing beyond K was stored).
     """
-    x, y, radius, active, wall = e.x, e.y, e.radius, e.active, e.wall
-    nb, nbn, xs, flags = new.nb, new.nbn, new.xs, new.flags
-    old_nb, old_nbn, old_xs, old_flags = old.nb, old.nbn, old.xs, old.flags
+    return _build_rows(e, margin, new, old, np.zeros(0, np.bool_))
+
+
+@njit(cache=True)
+def _grid(e, margin):
+    """The search's square cells: (x0, y0, cell, nx, ny, any viscous element); nx = 0 when no element is
+    active. A cell is at least the reach of the widest pair plus the margin, so a listed pair's elements
+    are in the same or neighbouring cells."""
+    x, y, radius, active = e.x, e.y, e.radius, e.active
     n = x.shape[0]
-    K = nb.shape[1]
     x0, y0, x1, y1, _ = masked_bounds(x, y, active)
     if not np.isfinite(x0):  # no active element (with a position)
-        nbn[:] = 0
-        return 0
+        return x0, y0, 1.0, 0, 0, False
     rmax = 0.0
     rrow = 0.0  # the largest element of a smooth row: a row's line reaches one radius beyond its disks
     row = e.wall_row
@@ -172,6 +178,26 @@ def build_neighbours(e, margin, new, old):
         cell = max(cell, 2.0 * VISCOUS_REACH * rmax + margin + rrow)
     nx = max(int((x1 - x0) / cell) + 1, 1)
     ny = max(int((y1 - y0) / cell) + 1, 1)
+    return x0, y0, cell, nx, ny, any_viscous
+
+
+@njit(cache=True, parallel=True)
+def _build_rows(e, margin, new, old, only):
+    """:func:`build_neighbours` of every row (``only`` empty) or of the rows ``only`` marks (n bools; the
+    other rows of ``new`` are left as they were: :func:`_partial_build`)."""
+    x, y, radius, active, wall = e.x, e.y, e.radius, e.active, e.wall
+    row = e.wall_row
+    viscous = e.viscous
+    nb, nbn, xs, flags = new.nb, new.nbn, new.xs, new.flags
+    old_nb, old_nbn, old_xs, old_flags = old.nb, old.nbn, old.xs, old.flags
+    n = x.shape[0]
+    K = nb.shape[1]
+    partial = only.shape[0] > 0
+    x0, y0, cell, nx, ny, any_viscous = _grid(e, margin)
+    if nx == 0:
+        if not partial:
+            nbn[:] = 0
+        return 0
     start, order = cell_list(x, y, active, x0, y0, cell, nx, ny)
     # what the search reads of each candidate, in the cells' order: contiguous loads, not gathers
     px, py, pr, pwall, pline = _in_cell_order(x, y, radius, wall, row, order)
@@ -180,6 +206,8 @@ def build_neighbours(e, margin, new, old):
     own = newton_block_size(n)
     for b in prange(_THREAD_BLOCKS):
         for i in range(b * size, min((b + 1) * size, n)):
+            if partial and not only[i]:
+                continue
             nbn[i] = 0
             if not active[i] or wall[i]:
                 nb[i, :] = -1
@@ -662,21 +690,26 @@ def plain_material(material) -> int:
     return PLAIN
 
 
-def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end):
+def run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, slack, stress_at_end,
+              partial=True):
     """Advance ``nsteps`` velocity-Verlet steps; returns (steps completed, largest neighbour count, rebuilds of
     the list made).
 
     ``e`` the elements, ``other`` the same records with the other half of the double buffer of x, y,
     vx, vy (:meth:`cdem_engine.state.State.other_elements`); the result is in ``e`` when it returns.
     ``c`` is the contact list, ``spare`` the arrays a rebuild writes into; ``walls`` the wall groups
-    (:class:`cdem_engine.records.Walls`), ``motion`` = (damping, gx, gy, dt); the stress is computed in the
-    last step when ``stress_at_end``. Each step after the first opening kick and drift is one
-    :func:`forces_kick_drift`: its forces, its closing half kick and the next step's opening kick
-    and drift. A neighbour count above K means a rebuild overflowed: the step is left after its
-    drift and rebuild attempt, and the caller grows K, rebuilds and calls again with ``start_mid_step``.
+    (:class:`cdem_engine.records.Walls`), ``motion`` = (damping, gx, gy, dt); ``slack`` (one float, kept by
+    the caller between calls: :attr:`cdem_engine.state.State.slack`) what the partial rebuilds hold back of
+    the margin (:func:`_rebuild`); the stress is computed in the last step when ``stress_at_end``. Each step
+    after the first opening kick and drift is one :func:`forces_kick_drift`: its forces, its closing half
+    kick and the next step's opening kick and drift. A neighbour count above K means a rebuild overflowed:
+    the step is left after its drift and rebuild attempt, and the caller grows K, rebuilds and calls again
+    with ``start_mid_step``. ``partial=False`` rebuilds the whole list every time (the same result: a test
+    and the benches' comparison).
     """
     steps = _steps_for(plain_material(material))
-    return steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end)
+    return steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, slack, stress_at_end,
+                 bool(partial))
 
 
 @functools.cache
@@ -686,31 +719,37 @@ def _steps_for(code: int):
     every call: 20 ms)."""
 
     @njit(cache=True)
-    def steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end):
-        return _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end,
-                          code)
+    def steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, slack, stress_at_end,
+              partial):
+        return _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, slack,
+                          stress_at_end, partial, code)
 
     return steps
 
 
 @njit(cache=True)
-def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, stress_at_end, plain):
+def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, motion, margin, slack, stress_at_end,
+               partial, plain):
     """:func:`run_steps` with ``plain`` (:func:`plain_material`'s code) a literal."""
     literally(plain)
     K = c.nb.shape[1]
     # run-time values, not literals: numba would compile the kernels once for each literal call
     yes, no, one = nsteps >= 0, nsteps < 0, np.int64(1)
+    # partial rebuilds where no pair acts beyond the list's reach (a bond or a tensile cohesion may)
+    partial = partial and material.model == MODEL_FRICTIONAL and material.law < LAW_TENSILE_BOND
     now, nxt = e, other
-    # the list and the spare swap at each rebuild (the new list is built into the spare, which then is the list):
-    # no copy of the list per rebuild, one at the end when the list is in the spare
+    # the list and the spare swap at each full rebuild (the new list is built into the spare, which then is the
+    # list): no copy of the list per rebuild, one at the end when the list is in the spare
     cur, spr = c, spare
     done, most, flipped, swapped, builds = 0, 0, False, False, 0
     if nsteps > 0 and not start_mid_step:
         moved = kick_drift(now, walls, motion, one, yes)  # the first step's opening kick and drift
-        if moved > margin:
-            most = _build_into(now, spr, cur, margin)
+        if moved > margin - 2.0 * slack[0]:
+            most, full = _rebuild(now, cur, spr, margin, slack, partial)
             if most <= K:
-                cur, spr, swapped, builds = spr, cur, not swapped, builds + 1
+                builds += 1
+                if full:
+                    cur, spr, swapped = spr, cur, not swapped
     while most <= K and done < nsteps:
         last = done == nsteps - 1
         if last and stress_at_end:
@@ -725,10 +764,12 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
         now, nxt = nxt, now
         flipped = not flipped
         done += 1
-        if not last and moved > margin:
-            most = _build_into(now, spr, cur, margin)
+        if not last and moved > margin - 2.0 * slack[0]:
+            most, full = _rebuild(now, cur, spr, margin, slack, partial)
             if most <= K:
-                cur, spr, swapped, builds = spr, cur, not swapped, builds + 1
+                builds += 1
+                if full:
+                    cur, spr, swapped = spr, cur, not swapped
     if flipped:  # the result is in the other half of the buffer
         e.x[:] = now.x
         e.y[:] = now.y
@@ -737,6 +778,115 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
     if swapped:  # the list is in the spare
         _copy_list(cur, c)
     return (done, most, builds) if most > K else (nsteps, 0, builds)
+
+
+#: a partial rebuild (:func:`_rebuild`) rebuilds the rows near the elements moved by more than this fraction of
+#: the margin since their last build ...
+PARTIAL_SLACK = 0.125
+#: ... while those rows are at most this fraction of all (else the whole list is rebuilt)
+PARTIAL_MOST = 0.5
+
+
+@njit(cache=True)
+def _rebuild(e, cur, spr, margin, slack, partial):
+    """Rebuild the list ``cur`` at the positions of ``e``: partly where allowed (``partial``) and the rows near
+    the moved elements are few, else wholly into ``spr``. Returns (largest neighbour count, whether the list
+    was rebuilt wholly: then it is in ``spr``); a count > K: overflowed, nothing changed.
+
+    Why a partial rebuild is safe. Every element keeps the position of its last build (x_ref), and ``d`` is
+    how far it is from it now. Every decision of a row, listing a pair or not, was taken at a moment when
+    each of the pair's elements was within ``slack`` of its x_ref: a pair left out was at least the margin
+    beyond reach then, and its distance has shrunk since by at most ``d_i + d_j + 2 slack``. The step loop
+    rebuilds when the two largest ``d`` pass ``margin - 2 slack`` (:func:`closing`), so no pair that is not
+    listed can touch. A whole rebuild takes every decision anew with every x_ref reset: slack 0. A partial
+    one (:func:`_partial_build`) resets the x_ref of the elements moved by more than ``PARTIAL_SLACK x
+    margin`` and rebuilds the rows of every free element within one cell of them, so every row that could
+    hold a decision about a moved element (a pair within a cell) is taken anew; the elements not moved are
+    within ``PARTIAL_SLACK x margin`` of their x_ref: slack that. As every row is in the order of its
+    partners' rows and a listed pair out of reach adds nothing, the forces do not depend on which rows were
+    rebuilt when: a run with partial rebuilds is the same to the bit (tests/engine/test_engine.py)."""
+    K = cur.nb.shape[1]
+    if partial:
+        most = _partial_build(e, cur, spr, margin, PARTIAL_SLACK * margin)
+        if most >= 0:
+            if most <= K:
+                slack[0] = PARTIAL_SLACK * margin
+            return most, False
+    most = _build_into(e, spr, cur, margin)
+    if most <= K:
+        slack[0] = 0.0
+    return most, True
+
+
+@njit(cache=True)
+def _partial_build(e, c, spare, margin, moved_by):
+    """The rows of the list ``c`` near the elements moved by more than ``moved_by`` since their last build,
+    rebuilt (into ``spare``, then copied into ``c``), and those elements' x_ref reset (:func:`_rebuild`).
+    Returns the largest neighbour count of the rows rebuilt (> K: overflowed, ``c`` unchanged), or -1 where
+    the rows near the moved elements are more than PARTIAL_MOST of all (nothing done)."""
+    n = e.x.shape[0]
+    moved, near, count = _near_moved(e, margin, moved_by)
+    if count > PARTIAL_MOST * n:
+        return -1
+    most = _build_rows(e, margin, spare, c, near)
+    if most <= c.nb.shape[1]:
+        _copy_rows(spare, c, near)
+        for i in range(n):
+            if moved[i]:
+                e.x_ref[i] = e.x[i]
+                e.y_ref[i] = e.y[i]
+    return most
+
+
+@njit(cache=True)
+def _near_moved(e, margin, moved_by):
+    """(moved, near, count): the active elements moved by more than ``moved_by`` since their x_ref; the free
+    elements in the search's cells (:func:`_grid`) within one cell of a moved one's, and how many."""
+    x, y, x_ref, y_ref, active, wall = e.x, e.y, e.x_ref, e.y_ref, e.active, e.wall
+    n = x.shape[0]
+    moved = np.zeros(n, np.bool_)
+    near = np.zeros(n, np.bool_)
+    x0, y0, cell, nx, ny, _ = _grid(e, margin)
+    if nx == 0:
+        return moved, near, 0
+    marked = np.zeros(nx * ny, np.bool_)
+    limit = moved_by * moved_by
+    for i in range(n):
+        if active[i]:
+            dx = x[i] - x_ref[i]
+            dy = y[i] - y_ref[i]
+            if dx * dx + dy * dy > limit:
+                moved[i] = True
+                cx = min(max(int((x[i] - x0) / cell), 0), nx - 1)
+                cy = min(max(int((y[i] - y0) / cell), 0), ny - 1)
+                marked[cy * nx + cx] = True
+    close = np.zeros(nx * ny, np.bool_)
+    for cy in range(ny):
+        for cx in range(nx):
+            if marked[cy * nx + cx]:
+                for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                        close[gy * nx + gx] = True
+    count = 0
+    for i in range(n):
+        if active[i] and not wall[i]:
+            cx = min(max(int((x[i] - x0) / cell), 0), nx - 1)
+            cy = min(max(int((y[i] - y0) / cell), 0), ny - 1)
+            if close[cy * nx + cx]:
+                near[i] = True
+                count += 1
+    return moved, near, count
+
+
+@njit(cache=True, parallel=True)
+def _copy_rows(src, dst, rows):
+    """The rows ``rows`` marks of the list ``src`` copied into ``dst``."""
+    for i in prange(rows.shape[0]):
+        if rows[i]:
+            dst.nb[i, :] = src.nb[i, :]
+            dst.nbn[i] = src.nbn[i]
+            dst.xs[i, :] = src.xs[i, :]
+            dst.flags[i, :] = src.flags[i, :]
 
 
 @njit(cache=True)
@@ -760,10 +910,11 @@ def _copy_list(src, dst):
 
 
 @njit(cache=True)
-def rebuild_list(e, c, spare, margin):
-    """The Verlet list rebuilt at the positions of ``e`` (copied into ``c`` unless it overflowed K);
-    returns the largest neighbour count (> K: overflowed, ``c`` unchanged)."""
+def rebuild_list(e, c, spare, margin, slack):
+    """The Verlet list rebuilt wholly at the positions of ``e`` (copied into ``c`` and ``slack`` set to 0 unless
+    it overflowed K); returns the largest neighbour count (> K: overflowed, ``c`` unchanged)."""
     most = _build_into(e, spare, c, margin)
     if most <= c.nb.shape[1]:
         _copy_list(spare, c)
+        slack[0] = 0.0
     return most

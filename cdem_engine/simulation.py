@@ -5,6 +5,7 @@ One step (velocity Verlet, :func:`cdem_engine.kernels.run_steps`)::
     v += (F/m + g) dt/2, damped implicitly by ν      (half kick; walls take their group velocity)
     x += v dt                                          (drift)
     if two elements can have closed by the skin since the last neighbour build: rebuild the Verlet list
+                                                       (only the rows near the elements that moved, when few did)
     F = contact forces (+ external forces)           (per element; a pair inside a Newton block once)
     v += (F/m + g) dt/2, damped                       (half kick; one pass with the next step's first)
 
@@ -432,7 +433,7 @@ class Simulation:
         done, mid = 0, False
         while done < nsteps:
             k, most, _ = kernels.run_steps(nsteps - done, mid, s.elements(), s.other_elements(), s.contacts(),
-                                           s.spare(), self.material, walls, motion, s.margin, stress_at_end)
+                                           s.spare(), self.material, walls, motion, s.margin, s.slack, stress_at_end)
             done += k
             if most:  # a rebuild overflowed K inside the step `done`: grow, rebuild (rows kept in place), finish that step
                 s.grow(int(most) + 4)

@@ -112,6 +112,9 @@ class State:
         self.K = K
         self._allocate_contacts(n, K)
         self._other = None
+        #: what the list's partial rebuilds hold back of the margin (m; 0 after a whole rebuild): one float that
+        #: :func:`cdem_engine.kernels.run_steps` reads and sets (its ``_rebuild`` says why)
+        self.slack = np.zeros(1)
 
     @property
     def n(self) -> int:
@@ -156,7 +159,7 @@ class State:
 
         if self.renumbering and renumber:
             self.renumber()
-        while (most := rebuild_list(self.elements(), self.contacts(), self.spare(), self.margin)) > self.K:
+        while (most := rebuild_list(self.elements(), self.contacts(), self.spare(), self.margin, self.slack)) > self.K:
             self.grow(int(most) + 4)
         if renumber:
             self.fit(int(most))
@@ -268,3 +271,7 @@ class State:
         self.K = self.nb.shape[1]
         for name, (_, fill, _) in CONTACT_FIELDS.items():
             setattr(self, name + "2", np.full_like(getattr(self, name), fill))
+        from cdem_engine.kernels import PARTIAL_SLACK
+
+        # the list and x_ref as the run left them, after partial rebuilds or not: the most the slack can be
+        self.slack = np.array([PARTIAL_SLACK * self.margin])

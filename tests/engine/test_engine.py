@@ -266,15 +266,16 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
     motion = (d.damping_ns_per_m, 0.0, -sim.params.gravity, d.dt_s)
     copy = copy_module.deepcopy(sim.state)
     x0, y0 = sim.state.x.copy(), sim.state.y.copy()
+    # the whole list at every rebuild, as below (partial rebuilds: the next test)
     done, most, _ = kernels.run_steps(7, False, copy.elements(), copy.other_elements(), copy.contacts(), copy.spare(),
-                                   sim.material, walls, motion, margin, stress)
+                                      sim.material, walls, motion, margin, copy.slack, stress, partial=False)
     assert (done, most) == (7, 0)
     s = sim.state
     e, c = s.elements(), s.contacts()
     built = 0
     for k in range(7):
         if kernels.kick_drift(e, walls, motion, 1, True) > margin:
-            assert kernels.rebuild_list(e, c, s.spare(), margin) <= s.K
+            assert kernels.rebuild_list(e, c, s.spare(), margin, s.slack) <= s.K
             built += 1
         kernels.contact_forces(e, c, sim.material, walls, d.dt_s, stress and k == 6)
         kernels.kick_drift(e, walls, motion, 1, False)
@@ -286,6 +287,45 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
         assert getattr(copy, name).tobytes() == getattr(s, name).tobytes(), name
     assert np.abs(s.x - x0).max() > 0.0 and np.abs(s.fx).max() > 0.0  # the elements moved and touch
     assert np.array_equal(copy.x[gone], x0[gone]) and np.array_equal(copy.y[gone], y0[gone])
+
+
+def test_partial_rebuilds_of_the_list_give_the_same_bits_as_whole_ones(tmp_path):
+    """kernels._rebuild: where few elements moved, only the rows near them are rebuilt (and the step loop rebuilds
+    sooner, the margin less the slack); the forces see the same touching pairs in the same order, so the run is
+    the same to the bit as one that rebuilds the whole list every time, while its list differs."""
+    sim = Simulation(tiny(), tmp_path / "partial")
+    sim.initialise()
+    s0 = sim.state
+    rng = np.random.default_rng(5)
+    free = np.flatnonzero(~s0.wall)
+    s0.vx[free] = rng.normal(0, 0.02, free.size)
+    s0.vy[free] = rng.normal(0, 0.02, free.size)
+    left = free[s0.x[free] < s0.x[free].min() + 40.0]  # a few fast elements at one end of the box
+    s0.vx[left[:6]] = 40.0
+    s0.vy[left[:6]] = 30.0
+    sim._forces_now()
+    d = sim.derived
+    walls = sim.walls(*sim.group_velocities(rest=True))
+    motion = (0.0, 0.0, -sim.params.gravity, d.dt_s)
+    runs = []
+    for partial in (True, False):
+        s = copy_module.deepcopy(s0)
+        slacks, builds = [], 0
+        for _ in range(8):
+            done, most, built = kernels.run_steps(50, False, s.elements(), s.other_elements(), s.contacts(),
+                                                  s.spare(), sim.material, walls, motion, s.margin, s.slack, True,
+                                                  partial=partial)
+            assert (done, most) == (50, 0)
+            slacks.append(float(s.slack[0]))
+            builds += built
+        runs.append((s, slacks, builds))
+    (a, slack_a, built_a), (b, slack_b, built_b) = runs
+    assert max(slack_a) == kernels.PARTIAL_SLACK * a.margin and max(slack_b) == 0.0  # partial rebuilds were made
+    assert built_a > built_b > 0  # (sooner, so more of them)
+    assert not np.array_equal(a.x_ref, b.x_ref)  # the lists were built at other moments
+    for name in ("x", "y", "vx", "vy", "fx", "fy", "sxx", "syy", "sxy"):
+        assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+    assert np.abs(a.x - s0.x).max() > 3 * a.margin  # the fast elements went several margins
 
 
 def test_a_run_does_not_depend_on_the_verlet_skin(tmp_path):
@@ -308,10 +348,10 @@ def test_a_run_does_not_depend_on_the_verlet_skin(tmp_path):
         s = copy_module.deepcopy(sim.state)
         margin = times * s.margin
         s.grow(16)  # (the set-up fitted the slots to its rows)
-        assert kernels.rebuild_list(s.elements(), s.contacts(), s.spare(), margin) <= s.K
+        assert kernels.rebuild_list(s.elements(), s.contacts(), s.spare(), margin, s.slack) <= s.K
         listed, built_at = int(s.nbn.sum()), s.x_ref.copy()
         done, most, _ = kernels.run_steps(400, False, s.elements(), s.other_elements(), s.contacts(), s.spare(),
-                                       sim.material, walls, motion, margin, True)
+                                       sim.material, walls, motion, margin, s.slack, True)
         assert (done, most) == (400, 0)
         assert not np.array_equal(s.x_ref, built_at)  # the list was rebuilt in the steps
         runs.append((s, listed))
