@@ -311,16 +311,17 @@ def test_partial_rebuilds_of_the_list_give_the_same_bits_as_whole_ones(tmp_path)
     for partial in (True, False):
         s = copy_module.deepcopy(s0)
         slacks, builds = [], 0
-        for _ in range(8):
-            done, most, built = kernels.run_steps(50, False, s.elements(), s.other_elements(), s.contacts(),
+        for _ in range(80):
+            done, most, built = kernels.run_steps(5, False, s.elements(), s.other_elements(), s.contacts(),
                                                   s.spare(), sim.material, walls, motion, s.margin, s.slack, True,
                                                   partial=partial)
-            assert (done, most) == (50, 0)
+            assert (done, most) == (5, 0)
             slacks.append(float(s.slack[0]))
             builds += built
         runs.append((s, slacks, builds))
     (a, slack_a, built_a), (b, slack_b, built_b) = runs
     assert max(slack_a) == kernels.PARTIAL_SLACK * a.margin and max(slack_b) == 0.0  # partial rebuilds were made
+    assert min(slack_a) == 0.0  # and whole ones (where the rows near the moved elements were too many)
     assert built_a > built_b > 0  # (sooner, so more of them)
     assert not np.array_equal(a.x_ref, b.x_ref)  # the lists were built at other moments
     for name in ("x", "y", "vx", "vy", "fx", "fy", "sxx", "syy", "sxy"):
