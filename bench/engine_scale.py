@@ -8,8 +8,9 @@ last is cdem's largest box). For each: the assembly is packed in a temporary ``C
 elements make the Verlet list be rebuilt almost every step, more often the larger the model, since
 one fast element anywhere rebuilds it), timed on their own; after 2,000 more steps, 2,000 steps
 are timed as the rate (the run's steady rate, which is most of any run's steps). The rate is
-elements × steps / s; the sizes' rates are measured on one machine in one process, so their ratio
-is what to compare between machines and sessions.
+elements × steps / s; the sizes' rates are measured on one machine in one process, side by side (the
+sizes advance in turns of 100 steps, so the machine's drift within minutes falls on all of them alike),
+and their ratio is what to compare between machines and sessions.
 
 Last lines: ``pack_s_130k: X`` (seconds to pack the largest box) and ``rate_ratio_130k_vs_10k: X``
 (the per-element steady rate at 130k over that at 10k; the line before gives the rebound's ratio).
@@ -35,10 +36,8 @@ QUICK_SIZES = {"10k": 2.0, "40k": 3.0, "130k": 4.0}  # --quick: widths at a heig
 REBOUND_STEPS = 1000
 
 
-def measure(width: float, steps: int, folder: str, height: float = 7.5,
-            rebound_steps: int = REBOUND_STEPS) -> tuple[float, int, float, float]:
-    """(packing seconds, elements, element-steps per second of the rebound and of the steady
-    steps) of the set-up ``width`` units wide."""
+def set_up(width: float, folder: str, height: float = 7.5):
+    """(the run set up ``width`` units wide, packing seconds from the cold cache)."""
     from cdem_engine.runtime import read_runtime
     from cdem_engine.simulation import Simulation
 
@@ -49,13 +48,22 @@ def measure(width: float, steps: int, folder: str, height: float = 7.5,
     sim.initialise(write=False, progress=False)
     pack_s = time.perf_counter() - t
     sim.advance(10, False)  # load the compiled kernels
-    t = time.perf_counter()
-    sim.advance(rebound_steps, False)
-    rebound = sim.state.n * rebound_steps / (time.perf_counter() - t)
-    sim.advance(2 * rebound_steps, False)
-    t = time.perf_counter()
-    sim.advance(steps, False)
-    return pack_s, sim.state.n, rebound, sim.state.n * steps / (time.perf_counter() - t)
+    return sim, pack_s
+
+
+def side_by_side(sims: dict, steps: int, chunk: int, timed: bool = True) -> dict[str, float]:
+    """Advance every run ``steps`` steps in turns of ``chunk`` steps (each turn the sizes in another order);
+    returns each run's element-steps per second over its turns (this shared machine's speed drifts within
+    minutes: sizes timed one after the other would compare the machine's moments, not the sizes)."""
+    spent = dict.fromkeys(sims, 0.0)
+    tags = list(sims)
+    for k in range(0, steps, chunk):
+        turn = tags if (k // chunk) % 2 == 0 else tags[::-1]
+        for tag in turn:
+            t = time.perf_counter()
+            sims[tag].advance(min(chunk, steps - k), False)
+            spent[tag] += time.perf_counter() - t
+    return {tag: sims[tag].state.n * steps / spent[tag] for tag in tags} if timed else {}
 
 
 def main() -> None:
@@ -69,18 +77,23 @@ def main() -> None:
     use_threads(args.threads)
     sizes, height, rebound_steps = (QUICK_SIZES, 1.5, 50) if args.quick else (SIZES, 7.5, REBOUND_STEPS)
     steps = 50 if args.quick else args.steps
-    results = {}
+    chunk = 10 if args.quick else 100
     with tempfile.TemporaryDirectory(prefix="cdem-scale-") as tmp:
         os.environ["CDEM_CACHE_DIR"] = os.path.join(tmp, "cache")  # cold: every size packed here
+        sims, pack = {}, {}
         for tag, width in sizes.items():
-            pack_s, n, rebound, rate = measure(width, steps, os.path.join(tmp, tag), height, rebound_steps)
-            results[tag] = (pack_s, n, rebound, rate)
-            print(f"{tag:>5}: {width:g} x {height:g} units, half radii: {n:,} elements, packed in {pack_s:.1f} s (cold "
-                  f"cache); {steps} steps at {rate / 1e6:.2f} M element-steps/s (the first {rebound_steps}, "
-                  f"the rebound: {rebound / 1e6:.2f})", flush=True)
-    print(f"rebound_rate_ratio_130k_vs_10k: {results['130k'][2] / results['10k'][2]:.2f}")
-    print(f"pack_s_130k: {results['130k'][0]:.1f}")
-    print(f"rate_ratio_130k_vs_10k: {results['130k'][3] / results['10k'][3]:.2f}")
+            sims[tag], pack[tag] = set_up(width, os.path.join(tmp, tag), height)
+            print(f"{tag:>5}: {width:g} x {height:g} units, half radii: {sims[tag].state.n:,} elements, packed in "
+                  f"{pack[tag]:.1f} s (cold cache)", flush=True)
+        rebound = side_by_side(sims, rebound_steps, chunk)
+        side_by_side(sims, 2 * rebound_steps, chunk, timed=False)
+        rate = side_by_side(sims, steps, chunk)
+    for tag in sizes:
+        print(f"{tag:>5}: {steps} steps at {rate[tag] / 1e6:.2f} M element-steps/s (the first {rebound_steps}, the "
+              f"rebound: {rebound[tag] / 1e6:.2f}); the sizes in turns of {chunk} steps")
+    print(f"rebound_rate_ratio_130k_vs_10k: {rebound['130k'] / rebound['10k']:.2f}")
+    print(f"pack_s_130k: {pack['130k']:.1f}")
+    print(f"rate_ratio_130k_vs_10k: {rate['130k'] / rate['10k']:.2f}")
 
 
 if __name__ == "__main__":
