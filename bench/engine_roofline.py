@@ -66,7 +66,8 @@ def _one_pass(code: int):
 
     @njit
     def one_pass(now, nxt, c, material, walls, motion, kicks, drift):
-        return kernels.forces_kick_drift(now, nxt, c, material, walls, motion, kicks, drift, code)
+        return kernels.forces_kick_drift(now, nxt, c, material, walls, motion, kicks, drift, code,
+                                         kernels.any_scaled(now), kernels.any_external(now))
 
     return one_pass
 

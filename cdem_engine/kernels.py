@@ -344,16 +344,36 @@ def contact_forces(e, c, material, walls, dt, want_stress):
     """
     size = newton_block_size(e.x.shape[0])
     blocks = (e.x.shape[0] + size - 1) // size
+    scaled = any_scaled(e)
     if want_stress:  # (the force kernel takes it as a literal)
         for b in prange(blocks):
-            _block_forces(e, c, material, walls, dt, True, b, size, 0)
+            _block_forces(e, c, material, walls, dt, True, b, size, 0, scaled)
     else:
         for b in prange(blocks):
-            _block_forces(e, c, material, walls, dt, False, b, size, 0)
+            _block_forces(e, c, material, walls, dt, False, b, size, 0, scaled)
 
 
 @njit(cache=True)
-def _block_forces(e, c, material, walls, dt, want_stress, b, size, plain):
+def any_external(e):
+    """Whether any element has an external force (``fx_ext``, ``fy_ext``): else the kicks read neither."""
+    for i in range(e.x.shape[0]):
+        if e.fx_ext[i] != 0.0 or e.fy_ext[i] != 0.0:
+            return True
+    return False
+
+
+@njit(cache=True)
+def any_scaled(e):
+    """Whether any element's friction or strength factor (``mu_scale``, ``strength_scale``) is not 1: else the
+    force kernel reads neither (a factor of 1 changes no bit of a product)."""
+    for i in range(e.x.shape[0]):
+        if e.mu_scale[i] != 1.0 or e.strength_scale[i] != 1.0:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _block_forces(e, c, material, walls, dt, want_stress, b, size, plain, scaled):
     """:func:`contact_forces` of the rows of Newton block ``b`` (``size`` elements each): the forces
     on its elements are complete when it returns (a pair across blocks is computed from both sides).
     ``plain`` and ``want_stress`` are literals (compiled once for each value): ``plain``, :func:`plain_material`'s
@@ -431,7 +451,7 @@ def _block_forces(e, c, material, walls, dt, want_stress, b, size, plain):
                         fn += dashpot * min(w, 1.0) * vn
                 elif model == MODEL_BONDED:
                     if fl & FLAG_BOND:
-                        r0ij = r0 * min(strength_scale[i], strength_scale[j])
+                        r0ij = r0 * min(strength_scale[i], strength_scale[j]) if scaled else r0
                         if d - R >= r0ij * R:
                             flags[i, s] = fl & ~FLAG_BOND
                             if d < R:
@@ -443,14 +463,18 @@ def _block_forces(e, c, material, walls, dt, want_stress, b, size, plain):
                 else:
                     coh = (fl & FLAG_COHESION) != 0
                     if wall[j]:
-                        mu = group_mu[group[j]] * mu_scale[i]
+                        mu = group_mu[group[j]] * mu_scale[i] if scaled else group_mu[group[j]]
                         c0 = group_c[group[j]]
                     elif flexural and layer[i] != layer[j]:
                         mu = 0.0
                         c0 = 0.0
                     else:
-                        mu = mu_ee * min(mu_scale[i], mu_scale[j])
-                        c0 = c_ee * min(strength_scale[i], strength_scale[j])
+                        if scaled:
+                            mu = mu_ee * min(mu_scale[i], mu_scale[j])
+                            c0 = c_ee * min(strength_scale[i], strength_scale[j])
+                        else:
+                            mu = mu_ee
+                            c0 = c_ee
                         if c_per_size > 0.0:
                             c0 *= R * c_per_size
                     if d < R or (tensile_law and coh and kn * (d - R) < c0):
@@ -564,8 +588,9 @@ def kick_drift(e, walls, motion, kicks, drift):
     n = e.x.shape[0]
     size = (n + _THREAD_BLOCKS - 1) // _THREAD_BLOCKS
     most = np.zeros((_THREAD_BLOCKS, 2))
+    external = any_external(e)
     for b in prange(_THREAD_BLOCKS):
-        _kick_range(e, e, walls, motion, kicks, drift, b * size, min((b + 1) * size, n), most[b])
+        _kick_range(e, e, walls, motion, kicks, drift, b * size, min((b + 1) * size, n), most[b], external)
     return closing(most)
 
 
@@ -591,7 +616,7 @@ def closing(most):
 
 
 @njit(cache=True)
-def _kick_range(e, out, walls, motion, kicks, drift, start, stop, most):
+def _kick_range(e, out, walls, motion, kicks, drift, start, stop, most, external):
     """:func:`kick_drift` of the rows ``start`` to ``stop``, the new velocities and positions written into
     ``out`` (``e`` itself, or the other half of a double buffer: an absent element's are copied); the two
     largest squared displacements since (x_ref, y_ref) among them go into ``most`` (0 without the drift)."""
@@ -626,8 +651,9 @@ def _kick_range(e, out, walls, motion, kicks, drift, start, stop, most):
         else:
             im = inv_mass[i]
             h = 0.5 * dt
-            ax = (fx[i] + fx_ext[i]) * im + gx
-            ay = (fy[i] + fy_ext[i]) * im + gy
+            # (without external forces, + 0.0 is what adding the zero fx_ext did, to the bit: -0.0 + 0.0 = 0.0)
+            ax = (fx[i] + (fx_ext[i] if external else 0.0)) * im + gx
+            ay = (fy[i] + (fy_ext[i] if external else 0.0)) * im + gy
             shrink = 1.0 if viscous[i] else 1.0 + h * damping * im  # the viscous interval: no drag
             ux = vx[i]
             uy = vy[i]
@@ -659,13 +685,14 @@ def _kick_range(e, out, walls, motion, kicks, drift, start, stop, most):
 
 
 @njit(cache=True, parallel=True)
-def forces_kick_drift(e, out, c, material, walls, motion, kicks, drift, plain):
+def forces_kick_drift(e, out, c, material, walls, motion, kicks, drift, plain, scaled, external):
     """One pass of a step: :func:`contact_forces` on the positions and velocities of ``e``, then, block by
     block as its forces are complete, :func:`kick_drift` into ``out`` (the other half of a double buffer
     of x, y, vx, vy: the other blocks still read this block's old values). The same arithmetic as the
     two kernels one after the other; one pass over the elements and one parallel region instead of two.
     No stress (:func:`run_steps` computes the last step's with :func:`contact_forces`). ``plain``
-    (:func:`plain_material`'s code) is a literal: compiled for each value.
+    (:func:`plain_material`'s code) is a literal: compiled for each value. ``scaled``: :func:`any_scaled`,
+    ``external``: :func:`any_external` of ``e`` (else those arrays are not read).
     Returns :func:`closing` of the displacements since (x_ref, y_ref)."""
     literally(plain)
     n = e.x.shape[0]
@@ -673,8 +700,8 @@ def forces_kick_drift(e, out, c, material, walls, motion, kicks, drift, plain):
     blocks = (n + size - 1) // size
     most = np.zeros((blocks, 2))
     for b in prange(blocks):
-        _block_forces(e, c, material, walls, motion[3], False, b, size, plain)
-        _kick_range(e, out, walls, motion, kicks, drift, b * size, min((b + 1) * size, n), most[b])
+        _block_forces(e, c, material, walls, motion[3], False, b, size, plain, scaled)
+        _kick_range(e, out, walls, motion, kicks, drift, b * size, min((b + 1) * size, n), most[b], external)
     return closing(most)
 
 
@@ -737,6 +764,7 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
     yes, no, one = nsteps >= 0, nsteps < 0, np.int64(1)
     # partial rebuilds where no pair acts beyond the list's reach (a bond or a tensile cohesion may)
     partial = partial and material.model == MODEL_FRICTIONAL and material.law < LAW_TENSILE_BOND
+    scaled, external = any_scaled(e), any_external(e)  # (what the steps do not change)
     now, nxt = e, other
     # the list and the spare swap at each full rebuild (the new list is built into the spare, which then is the
     # list): no copy of the list per rebuild, one at the end when the list is in the spare
@@ -760,7 +788,7 @@ def _run_steps(nsteps, start_mid_step, e, other, c, spare, material, walls, moti
             done += 1
             break
         moved = forces_kick_drift(now, nxt, cur, material, walls, motion, one if last else 2 * one,
-                                  no if last else yes, plain)
+                                  no if last else yes, plain, scaled, external)
         now, nxt = nxt, now
         flipped = not flipped
         done += 1

@@ -329,6 +329,38 @@ def test_partial_rebuilds_of_the_list_give_the_same_bits_as_whole_ones(tmp_path)
     assert np.abs(a.x - s0.x).max() > 3 * a.margin  # the fast elements went several margins
 
 
+def test_the_steps_skip_unit_factors_and_zero_external_forces_to_the_bit(tmp_path):
+    """Where every friction and strength factor is 1 and no element has an external force, the kernels read
+    neither array (kernels.any_scaled, any_external): a product with 1 and a sum with 0 change no bit, so the
+    run is the one that reads them (made to by an absent element's factors and force, which act on nothing)."""
+    sim = Simulation(tiny("calculate_stress=true"), tmp_path / "unit")
+    sim.initialise()
+    s0 = sim.state
+    rng = np.random.default_rng(2)
+    free = np.flatnonzero(~s0.wall)
+    s0.vx[free] = rng.normal(0, 0.5, free.size)
+    s0.vy[free] = rng.normal(0, 0.5, free.size)
+    gone = free[10]
+    s0.remove(np.arange(s0.n) == gone)
+    s0.rebuild(renumber=False)
+    s0.flags[np.arange(s0.K)[None, :] < s0.nbn[:, None]] |= kernels.FLAG_COHESION  # cohesion acts (the factor on it)
+    sim._forces_now()
+    d = sim.derived
+    walls = sim.walls(*sim.group_velocities(rest=True))
+    motion = (d.damping_ns_per_m, 0.0, -sim.params.gravity, d.dt_s)
+    plain, reading = copy_module.deepcopy(s0), copy_module.deepcopy(s0)
+    reading.mu_scale[gone], reading.strength_scale[gone], reading.fy_ext[gone] = 0.5, 2.0, -1e9
+    assert not kernels.any_scaled(plain.elements()) and not kernels.any_external(plain.elements())
+    assert kernels.any_scaled(reading.elements()) and kernels.any_external(reading.elements())
+    for s in (plain, reading):
+        done, most, _ = kernels.run_steps(300, False, s.elements(), s.other_elements(), s.contacts(), s.spare(),
+                                          sim.material, walls, motion, s.margin, s.slack, True)
+        assert (done, most) == (300, 0)
+    for name in ("x", "y", "vx", "vy", "fx", "fy", "sxx", "syy", "sxy", "xs", "flags"):
+        assert getattr(plain, name).tobytes() == getattr(reading, name).tobytes(), name
+    assert np.abs(plain.x - s0.x).max() > 0.1 and np.abs(plain.sxx).max() > 0.0
+
+
 def test_a_run_does_not_depend_on_the_verlet_skin(tmp_path):
     """The list's rows are in the order of their partners' rows, and a listed pair out of reach adds nothing:
     the forces' sums take the touching pairs in the same order whenever the list was built and however wide
