@@ -147,7 +147,7 @@ def build_neighbours(e, margin, new, old):
     two slots of a pair hold the same values). Returns the largest neighbour count found (> K means
     the arrays were too small: nothing beyond K was stored).
     """
-    return _build_rows(e, margin, new, old, np.zeros(0, np.bool_))
+    return _build_rows(e, margin, new, old, np.zeros(0, np.bool_), _grid(e, margin))
 
 
 @njit(cache=True)
@@ -182,9 +182,10 @@ def _grid(e, margin):
 
 
 @njit(cache=True, parallel=True)
-def _build_rows(e, margin, new, old, only):
+def _build_rows(e, margin, new, old, only, grid):
     """:func:`build_neighbours` of every row (``only`` empty) or of the rows ``only`` marks (n bools; the
-    other rows of ``new`` are left as they were: :func:`_partial_build`)."""
+    other rows of ``new`` are left as they were: :func:`_partial_build`), in the cells ``grid`` (:func:`_grid`
+    of ``e`` and ``margin``)."""
     x, y, radius, active, wall = e.x, e.y, e.radius, e.active, e.wall
     row = e.wall_row
     viscous = e.viscous
@@ -193,7 +194,7 @@ def _build_rows(e, margin, new, old, only):
     n = x.shape[0]
     K = nb.shape[1]
     partial = only.shape[0] > 0
-    x0, y0, cell, nx, ny, any_viscous = _grid(e, margin)
+    x0, y0, cell, nx, ny, any_viscous = grid
     if nx == 0:
         if not partial:
             nbn[:] = 0
@@ -853,10 +854,11 @@ def _partial_build(e, c, spare, margin, moved_by):
     Returns the largest neighbour count of the rows rebuilt (> K: overflowed, ``c`` unchanged), or -1 where
     the rows near the moved elements are more than PARTIAL_MOST of all (nothing done)."""
     n = e.x.shape[0]
-    moved, near, count = _near_moved(e, margin, moved_by)
+    grid = _grid(e, margin)
+    moved, near, count = _near_moved(e, moved_by, grid)
     if count > PARTIAL_MOST * n:
         return -1
-    most = _build_rows(e, margin, spare, c, near)
+    most = _build_rows(e, margin, spare, c, near, grid)
     if most <= c.nb.shape[1]:
         _copy_rows(spare, c, near)
         for i in range(n):
@@ -867,14 +869,14 @@ def _partial_build(e, c, spare, margin, moved_by):
 
 
 @njit(cache=True)
-def _near_moved(e, margin, moved_by):
+def _near_moved(e, moved_by, grid):
     """(moved, near, count): the active elements moved by more than ``moved_by`` since their x_ref; the free
-    elements in the search's cells (:func:`_grid`) within one cell of a moved one's, and how many."""
+    elements in the search's cells ``grid`` (:func:`_grid`) within one cell of a moved one's, and how many."""
     x, y, x_ref, y_ref, active, wall = e.x, e.y, e.x_ref, e.y_ref, e.active, e.wall
     n = x.shape[0]
     moved = np.zeros(n, np.bool_)
     near = np.zeros(n, np.bool_)
-    x0, y0, cell, nx, ny, _ = _grid(e, margin)
+    x0, y0, cell, nx, ny, _ = grid
     if nx == 0:
         return moved, near, 0
     marked = np.zeros(nx * ny, np.bool_)

@@ -289,17 +289,24 @@ def test_run_steps_is_the_velocity_verlet_sequence_of_the_kernels(tmp_path, rebu
     assert np.array_equal(copy.x[gone], x0[gone]) and np.array_equal(copy.y[gone], y0[gone])
 
 
+def shaken(folder, sd: float, seed: int, *extra):
+    """The tiny model set up, its free elements given random velocities (normal, ``sd`` m/s); (the run, the free
+    elements' rows)."""
+    sim = Simulation(tiny(*extra), folder)
+    sim.initialise()
+    free = np.flatnonzero(~sim.state.wall)
+    rng = np.random.default_rng(seed)
+    sim.state.vx[free] = rng.normal(0, sd, free.size)
+    sim.state.vy[free] = rng.normal(0, sd, free.size)
+    return sim, free
+
+
 def test_partial_rebuilds_of_the_list_give_the_same_bits_as_whole_ones(tmp_path):
     """kernels._rebuild: where few elements moved, only the rows near them are rebuilt (and the step loop rebuilds
     sooner, the margin less the slack); the forces see the same touching pairs in the same order, so the run is
     the same to the bit as one that rebuilds the whole list every time, while its list differs."""
-    sim = Simulation(tiny(), tmp_path / "partial")
-    sim.initialise()
+    sim, free = shaken(tmp_path / "partial", 0.02, 5)
     s0 = sim.state
-    rng = np.random.default_rng(5)
-    free = np.flatnonzero(~s0.wall)
-    s0.vx[free] = rng.normal(0, 0.02, free.size)
-    s0.vy[free] = rng.normal(0, 0.02, free.size)
     left = free[s0.x[free] < s0.x[free].min() + 40.0]  # a few fast elements at one end of the box
     s0.vx[left[:6]] = 40.0
     s0.vy[left[:6]] = 30.0
@@ -333,13 +340,8 @@ def test_the_steps_skip_unit_factors_and_zero_external_forces_to_the_bit(tmp_pat
     """Where every friction and strength factor is 1 and no element has an external force, the kernels read
     neither array (kernels.any_scaled, any_external): a product with 1 and a sum with 0 change no bit, so the
     run is the one that reads them (made to by an absent element's factors and force, which act on nothing)."""
-    sim = Simulation(tiny("calculate_stress=true"), tmp_path / "unit")
-    sim.initialise()
+    sim, free = shaken(tmp_path / "unit", 0.5, 2, "calculate_stress=true")
     s0 = sim.state
-    rng = np.random.default_rng(2)
-    free = np.flatnonzero(~s0.wall)
-    s0.vx[free] = rng.normal(0, 0.5, free.size)
-    s0.vy[free] = rng.normal(0, 0.5, free.size)
     gone = free[10]
     s0.remove(np.arange(s0.n) == gone)
     s0.rebuild(renumber=False)
@@ -366,12 +368,7 @@ def test_a_run_does_not_depend_on_the_verlet_skin(tmp_path):
     the forces' sums take the touching pairs in the same order whenever the list was built and however wide
     its margin, so runs with three skins (rebuilt at different steps, listing different pairs) are the same
     to the bit."""
-    sim = Simulation(tiny(), tmp_path / "skin")
-    sim.initialise()
-    rng = np.random.default_rng(3)
-    free = ~sim.state.wall
-    sim.state.vx[free] = rng.normal(0, 2.0, free.sum())
-    sim.state.vy[free] = rng.normal(0, 2.0, free.sum())
+    sim, _ = shaken(tmp_path / "skin", 2.0, 3)
     sim._forces_now()
     d = sim.derived
     walls = sim.walls(*sim.group_velocities(rest=True))
