@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
+from cdem_engine import compiled
 from cdem_post.shared import runfolder
 from cdem_post.shared.runfolder import FAILED_MARKER, atomic_write
 from cdem_post.errors import CdemInputError
@@ -225,6 +226,8 @@ def run_sweep(sweep: Sweep, out_dir, scheduler: str | None = None, workers: int 
         return pd.read_csv(previous, keep_default_na=False)
     own = client is None
     if own:
+        if not scheduler:
+            compiled.compile_kernels_once(say=progress is not False)  # on a cold numba cache: before the workers, in one process
         client = make_client(scheduler, workers, threads_per_run)
     futures = {}
     try:

@@ -29,9 +29,12 @@ ANALYSES = (*defaults.TABLES, "report", "seismic")  # a per-element table, a rep
 def analysis_task(run_path: str, analysis: str, index: int | None, reference="total", settings=None):
     """One batch task: compute and write one analysis of one increment (or a report, or a seismic
     section with ``settings``, :func:`seismic_task`)."""
+    import multiprocessing
+
     import matplotlib
 
-    matplotlib.use("Agg")
+    if multiprocessing.parent_process() is not None:  # a worker's process (not the caller's, on a cold cache)
+        matplotlib.use("Agg")
     from cdem_post import analysis as an
     from cdem_post.run import open_run
     from cdem_post.shared.files import write_csv
@@ -74,7 +77,6 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
     """Run an analysis over many runs/increments as Dask tasks; returns (run, increment, output) rows
     (for seismic, one row per file written, and with ``dataset`` the training set's path last).
     ``seismic``: the :class:`~cdem_post.analysis.seismic.SeismicSettings` of a seismic batch."""
-    from dask.distributed import as_completed
 
     from cdem_post.importer import import_run
     from cdem_post.shared.progress import tracked
@@ -100,17 +102,18 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
         seismic = seismic or SeismicSettings()
         if dataset is not None and seismic.pixel_m is None:  # one pixel for every sample
             seismic = replace(seismic, pixel_m=min(pixel_for(open_run(r), -1, seismic) for r in runs))
-    from cdem_post.shared.cluster import close_client, make_client
+    from cdem_post.analysis import kernels_compiled
+    from cdem_post.shared.cluster import close_client, completed, make_client
 
     own = client is None
     if own:
         client = make_client(scheduler, workers, 1)
     rows = []
     try:
-        futures = {client.submit(analysis_task, r, analysis, i, reference, seismic, pure=False): (r, i) for r, i in jobs}
-        for fut in tracked(as_completed(futures), len(futures), analysis, "task", progress):
-            r, i = futures[fut]
-            rows.append({"run": r, "increment": i, "output": fut.result()})
+        tasks = [(r, analysis, i, reference, seismic) for r, i in jobs]
+        done = completed(client, analysis_task, tasks, first_here=own and not scheduler and not kernels_compiled())
+        for (r, _, i, _, _), output in tracked(done, len(tasks), analysis, "task", progress):
+            rows.append({"run": r, "increment": i, "output": output})
     finally:
         if own:
             close_client(client)

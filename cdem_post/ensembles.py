@@ -161,9 +161,8 @@ def ensemble(path, increment: str = "last", out=None, lag: int = DEFAULT_LAG, sc
     scheduler, workers, client
         A Dask scheduler's address, a LocalCluster's worker count, or a client to use.
     """
-    from dask.distributed import as_completed
-
-    from cdem_post.shared.cluster import close_client, make_client
+    from cdem_post.analysis import kernels_compiled
+    from cdem_post.shared.cluster import close_client, completed, make_client
     from cdem_post.shared.progress import tracked
 
     if increment not in ("last", "all"):
@@ -174,10 +173,10 @@ def ensemble(path, increment: str = "last", out=None, lag: int = DEFAULT_LAG, sc
         client = make_client(scheduler, workers, 1)
     results = []
     try:
-        futures = [client.submit(member_task, r.member, r.path, r.seed, r.setup, increment, lag, pure=False)
-                   for r in members.itertuples()]
-        for fut in tracked(as_completed(futures), len(futures), "ensemble", "member", progress):
-            results.append(fut.result())
+        jobs = [(r.member, r.path, r.seed, r.setup, increment, lag) for r in members.itertuples()]
+        done = completed(client, member_task, jobs, first_here=own and not scheduler and not kernels_compiled())
+        for _, result in tracked(done, len(jobs), "ensemble", "member", progress):
+            results.append(result)
     finally:
         if own:
             close_client(client)

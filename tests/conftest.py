@@ -79,33 +79,9 @@ def pytest_configure(config):
     if hasattr(config.option, "loadscopereorder"):  # xdist's own order (files with the most tests first)
         config.option.loadscopereorder = False
     if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
-        compile_kernels_once()  # the controller, before its workers start
+        from cdem_engine.compiled import compile_kernels_once
 
-
-#: what compile_kernels_once runs: a small engine run (packing, steps, stress, rebuilds) and the report of it
-_TINY_RUN = ["width=3", "height=1.5", "unit_scaling=100", "total_time=45", "equilibration_time=15",
-             "display_interval=2", "calculate_stress=true"]
-
-
-def compile_kernels_once() -> None:
-    """On a cold numba cache (a fresh clone), compile the engine's and the post-processor's kernels in one
-    process before the workers start. Processes that compile the same cached functions at once can write
-    cache entries that do not fit together, and a process that loads them dies of a segmentation fault
-    (numba issues #4807, #10128): a fresh clone's suite lost four engine runs to it, its workers and the
-    processes their tests start all compiling at once. Nothing to do when the engine's cache is there."""
-    import subprocess
-    import sys
-    import tempfile
-
-    if any((REPO / "cdem_engine" / "__pycache__").glob("kernels.*.nbi")):
-        return
-    with tempfile.TemporaryDirectory(prefix="cdem-compile-") as tmp:
-        env = dict(os.environ, CDEM_CACHE_DIR=os.path.join(tmp, "cache"), MPLBACKEND="Agg")
-        run = os.path.join(tmp, "run")
-        sets = [a for s in _TINY_RUN for a in ("--set", s)]
-        for args in (["-m", "cdem_engine.cli", "run", "--out", run, "--no-progress", *sets],
-                     ["-m", "cdem_post.cli", "report", run, "--out", os.path.join(tmp, "report")]):
-            subprocess.run([sys.executable, *args], env=env, cwd=tmp, capture_output=True, check=False)
+        compile_kernels_once(report=True)  # the controller, on a cold numba cache, before its workers start
 
 
 def pytest_collection_modifyitems(session, config, items):

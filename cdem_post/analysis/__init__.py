@@ -16,5 +16,15 @@ from cdem_post.shared import defaults
 TABLES = {name: globals()[name] for name in defaults.TABLES}
 NEEDS_REFERENCE = {name: reference for name, (_, reference) in defaults.TABLES.items()}
 
-__all__ = ["TABLES", "NEEDS_REFERENCE", "displacement", "resolve_reference", "strain", "strain_arrays", "stress", "principal_stress",
+
+def kernels_compiled() -> bool:
+    """Whether numba's disk cache holds the strain kernel, which nearly every analysis uses (the structures'
+    included): where it does not (a fresh install), a batch or an ensemble runs its first task in its own
+    process before its workers start (:mod:`cdem_post.shared.cluster` says why)."""
+    from cdem_post.analysis.strain import _strain_kernel
+    from cdem_post.shared.cluster import compiled_on_disk
+
+    return compiled_on_disk(_strain_kernel)
+
+__all__ = ["TABLES", "NEEDS_REFERENCE", "kernels_compiled", "displacement", "resolve_reference", "strain", "strain_arrays", "stress", "principal_stress",
            "region_average_stress", "uplift", "symmetric_limits", "structure", "Structure", "StructureRules"]

@@ -83,6 +83,69 @@ def test_the_sweep_command_in_a_plain_shell(tmp_path):
     assert out.stdout.strip() == str(tmp_path / "out" / "sweep.csv")
 
 
+def test_a_cold_numba_cache_is_told_from_a_warm_one(tmp_path):
+    """compiled_on_disk: no index before the first call of a cached function, one after it, none again
+    once its source changes (numba would compile it anew)."""
+    import subprocess
+    import sys
+
+    (tmp_path / "mod.py").write_text("from numba import njit\n@njit(cache=True)\ndef f(x):\n    return x + 1\n")
+    script = ("import sys; sys.path.insert(0, sys.argv[1]); import mod\n"
+              "from cdem_post.shared.cluster import compiled_on_disk\n"
+              "print(compiled_on_disk(mod.f)); mod.f(1); print(compiled_on_disk(mod.f))\n")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", script, str(tmp_path)], env=env, capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        return out.stdout.split()
+
+    assert run() == ["False", "True"]
+    assert run() == ["True", "True"]  # a new process finds it
+    (tmp_path / "mod.py").write_text("from numba import njit\n@njit(cache=True)\ndef f(x):\n    return x + 2\n")
+    os.utime(tmp_path / "mod.py", (1, 1))
+    assert run() == ["False", "True"]
+
+
+@pytest.mark.parametrize("cached", [False, True])
+def test_a_sweep_on_a_cold_cache_compiles_in_one_process_before_its_workers(tmp_path, monkeypatch, cached):
+    import cdem_engine.sweep as sweep_module
+    from cdem_engine import compiled
+
+    calls = []
+
+    class Stop(Exception):
+        pass
+
+    def no_cluster(*args):
+        calls.append("workers")
+        raise Stop
+
+    monkeypatch.setattr(compiled, "kernels_compiled", lambda: cached)
+    monkeypatch.setattr(compiled.subprocess, "run", lambda args, **kw: calls.append(args[2]))
+    monkeypatch.setattr(sweep_module, "make_client", no_cluster)
+    sw = load_sweep(sweep_file(tmp_path, "friction = [0.2, 0.4]\n", name="name = \"f{friction}\"\n"))
+    with pytest.raises(Stop):
+        run_sweep(sw, tmp_path / "out", workers=2, progress=False)
+    assert calls == (["workers"] if cached else ["cdem_engine.cli", "workers"])
+
+
+def test_a_batch_on_a_cold_cache_runs_its_first_task_here_then_the_rest_on_the_workers(client):
+    from cdem_post.shared import cluster
+
+    jobs = [(k, os.getpid()) for k in range(5)]
+    got = dict(cluster.completed(client, _square_elsewhere, jobs, first_here=True))
+    assert got == {job: (job[0] ** 2, job[0] != 0) for job in jobs}  # the first here, the others in the workers
+    got = dict(cluster.completed(client, _square_elsewhere, jobs))
+    assert got == {job: (job[0] ** 2, True) for job in jobs}
+
+
+def _square_elsewhere(k, pid):
+    """k squared, and whether this ran in another process than ``pid``."""
+    return k * k, os.getpid() != pid
+
+
 def test_zip_and_range_sweeps():
     import tempfile
     from pathlib import Path
