@@ -34,7 +34,7 @@ def _run_quick(name: str, folder: Path) -> subprocess.CompletedProcess:
 #: the benches that run the DEM engine: one after the other, so that on a cold numba cache (a fresh clone) the
 #: first compiles the engine's kernels (about 40 s of one core) and the rest load them, while the other lane
 #: runs the rest; two at a time, several of them compiled the same kernels at once
-ENGINE_BENCHES = ("base_friction.py", "engine_revision.py", "engine_roofline.py", "engine_scale.py",
+ENGINE_BENCHES = ("base_friction.py", "engine_cache.py", "engine_revision.py", "engine_roofline.py", "engine_scale.py",
                   "engine_vs_lammps.py", "growth_run.py", "paper_ensembles.py", "paper_runs.py",
                   "paper_validation.py", "sweep_scaling.py", "wedge_taper.py")
 
@@ -75,3 +75,29 @@ def test_structure_validation_keeps_each_synthetic_run_under_its_own_parameters(
     quick = SyntheticFault(zone_m=0.0, **sv.CASES[0][1], **dict(sv.SIZE, width_m=4000.0, height_m=2000.0))
     assert sv.kept_folder("w", full) != sv.kept_folder("w", quick)
     assert sv.kept_folder("w", full) == sv.kept_folder("w", SyntheticFault(zone_m=0.0, **sv.CASES[0][1], **sv.SIZE))
+
+
+def test_engine_cache_tiles_a_model_into_twins_with_its_forces(tmp_path, monkeypatch):
+    """bench/engine_cache.py's tiled model: every element has the contact force of its twin in the model it
+    repeats (to the last digits: the sums' order follows the Newton blocks of its own size)."""
+    sys.path.insert(0, str(BENCH))
+    import copy
+
+    import numpy as np
+
+    import engine_cache
+    import engine_scale
+    from cdem_engine import kernels
+
+    monkeypatch.setenv("CDEM_CACHE_DIR", str(tmp_path / "cache"))
+    sim, _ = engine_scale.set_up(2.0, str(tmp_path / "run"), 1.5)
+    sim.advance(200, False)
+    one, many = copy.deepcopy(sim.state), engine_cache.tiled(sim.state, 3)
+    assert many.n == 3 * one.n and not kernels.listed_twice(many.nb, many.nbn, many.wall)
+    walls = sim.walls(*sim.group_velocities(True), forces=False, spin=0.0)
+    for s in (one, many):
+        kernels.contact_forces(s.elements(), s.contacts(), sim.material, walls, sim.derived.dt_s, False)
+    scale = np.abs(one.fx).max()
+    for f in ("fx", "fy"):
+        mine, theirs = one.by_identity(getattr(one, f)), many.by_identity(getattr(many, f)).reshape(3, one.n)
+        assert np.abs(theirs - mine).max() < 1e-9 * scale
