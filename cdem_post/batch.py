@@ -77,7 +77,6 @@ def run_batch(paths, analysis: str, increments: str | None = None, reference="to
     """Run an analysis over many runs/increments as Dask tasks; returns (run, increment, output) rows
     (for seismic, one row per file written, and with ``dataset`` the training set's path last).
     ``seismic``: the :class:`~cdem_post.analysis.seismic.SeismicSettings` of a seismic batch."""
-
     from cdem_post.importer import import_run
     from cdem_post.shared.progress import tracked
 
