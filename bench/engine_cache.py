@@ -45,7 +45,7 @@ def tiled(state, tiles: int):
     from cdem_engine.state import CONTACT_FIELDS, ELEMENT_FIELDS, State
 
     shift = float(np.ptp(state.x) + 4.0 * state.radius.max())
-    columns = {name: np.concatenate([getattr(state, name) + (k * shift if name in ("x", "x_ref") else 0)
+    columns = {name: np.concatenate([getattr(state, name) + k * shift if name in ("x", "x_ref") else getattr(state, name)
                                      for k in range(tiles)]) for name in ELEMENT_FIELDS}
     columns["ident"] = np.concatenate([state.ident + k * state.n for k in range(tiles)])
     out = State(columns, state.K, state.margin)

@@ -26,5 +26,6 @@ def kernels_compiled() -> bool:
 
     return compiled_on_disk(_strain_kernel)
 
+
 __all__ = ["TABLES", "NEEDS_REFERENCE", "kernels_compiled", "displacement", "resolve_reference", "strain", "strain_arrays", "stress", "principal_stress",
            "region_average_stress", "uplift", "symmetric_limits", "structure", "Structure", "StructureRules"]

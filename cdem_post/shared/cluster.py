@@ -42,9 +42,10 @@ def completed(client, fn, jobs, first_here: bool = False):
     if first_here and jobs:
         threads = numba.get_num_threads()
         try:
-            yield jobs[0], fn(*jobs[0])
+            first = fn(*jobs[0])
         finally:
             numba.set_num_threads(threads)  # a task may set this process's threads for itself
+        yield jobs[0], first
         jobs = jobs[1:]
     futures = {client.submit(fn, *job, pure=False): job for job in jobs}
     for fut in as_completed(futures):
